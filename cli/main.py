@@ -1,0 +1,33 @@
+"""`pafart`: one verb per task; library errors become one line on stderr and exit status 2."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from pafart_tools import PafartError, __version__
+
+
+class _Group(click.Group):
+    def invoke(self, ctx: click.Context) -> object:
+        try:
+            return super().invoke(ctx)
+        except PafartError as exc:
+            click.echo(f"pafart: error: {exc}", err=True)
+            sys.exit(2)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="pafart")
+def cli() -> None:
+    """Learn maps of changing worlds with PAFARTNA and measure their quality.
+
+    \b
+    record   scenario.toml -> log.mcap   (built-in simulator)
+    info     describe a log
+    """
+
+
+def main() -> None:
+    cli()

@@ -1,0 +1,25 @@
+"""One error per role; the CLI turns any of them into one line on stderr and exit status 2."""
+
+from __future__ import annotations
+
+__all__ = ["ConfigError", "LogError", "MapError", "PafartError", "ScenarioError"]
+
+
+class PafartError(Exception):
+    """Base of every error the library raises on bad input."""
+
+
+class ConfigError(PafartError):
+    """A parameter or option has a bad name or value."""
+
+
+class ScenarioError(PafartError):
+    """A scenario file is malformed: the message names the file and the key path."""
+
+
+class LogError(PafartError):
+    """A log file is missing, damaged or of an unknown format."""
+
+
+class MapError(PafartError):
+    """A map operation was asked something impossible."""

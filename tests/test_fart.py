@@ -1,0 +1,348 @@
+"""PAFARTNA core: the paper's properties and exact equality of the indexed and full searches."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pafart_tools.fart import PAFARTNA
+from pafart_tools.synthetic import wall_stream
+
+RHOS = [0.5, 0.9, 0.95, 0.99, 0.999]
+ALPHAS = [1e-6, 1e-3, 0.1]
+
+
+def _stream(kind: str, n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    if kind == "walls":
+        return wall_stream(n, rng)
+    if kind == "uniform":
+        return rng.permutation(rng.random((n, 2)))
+    if kind == "lattice":
+        return np.round(rng.random((n, 2)) * 100) / 100
+    if kind == "repeated":
+        base = rng.random((n // 10, 2))
+        return base[rng.integers(0, len(base), size=n)]
+    raise AssertionError(kind)
+
+
+def _assert_same(a: PAFARTNA, b: PAFARTNA) -> None:
+    assert a.n_categories == b.n_categories
+    assert np.array_equal(a.weights, b.weights)
+    assert np.array_equal(a.rectangles(), b.rectangles())
+
+
+def _assert_bounds(net: PAFARTNA) -> None:
+    """(4): 0 <= w_jk <= 1, and (5) in weight form: |w_j| >= rho·M, i.e. |R_j| <= (1−rho)·M."""
+    w = net.weights
+    assert np.all((w >= 0.0) & (w <= 1.0))
+    norms = np.zeros(len(w))
+    for k in range(w.shape[1]):
+        norms = norms + w[:, k]
+    assert np.all(norms >= net.rho * net.dim)
+    rect = net.rectangles()
+    assert np.all(rect[:, 0] <= rect[:, 1])
+
+
+# ---- construction and input checks -----------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"rho": -0.1}, "rho"),
+        ({"rho": 1.5}, "rho"),
+        ({"rho": float("nan")}, "rho"),
+        ({"alpha": 0.0}, "alpha"),
+        ({"alpha": -1.0}, "alpha"),
+        ({"dim": 0}, "dim"),
+    ],
+)
+def test_bad_parameters_are_refused(kwargs: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        PAFARTNA(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "bad", [[0.5, 1.2], [-0.1, 0.3], [np.nan, 0.5], [0.5], [[0.1, 0.2]], [0.1, 0.2, 0.3]]
+)
+def test_bad_inputs_are_refused_and_learn_nothing(bad: list) -> None:
+    net = PAFARTNA(rho=0.9)
+    net.learn([0.3, 0.3])
+    with pytest.raises(ValueError):
+        net.learn(bad)
+    with pytest.raises(ValueError):
+        net.learn_many(np.array([[0.2, 0.2], [np.nan, 0.1]]))
+    assert net.n_categories == 1
+    assert np.array_equal(net.weights, [[0.3, 0.3, 0.7, 0.7]])
+
+
+def test_weights_are_read_only() -> None:
+    net = PAFARTNA(rho=0.9)
+    net.learn([0.3, 0.4])
+    with pytest.raises(ValueError):
+        net.weights[0, 0] = 0.0
+
+
+def test_queries_do_not_learn() -> None:
+    net = PAFARTNA(rho=0.8)
+    net.learn_many(_stream("uniform", 200, 3))
+    before = net.weights.copy()
+    for x in _stream("uniform", 50, 4):
+        j = net.winner(x)
+        t, m = net.choice(x), net.match(x)
+        passes = m >= net.rho
+        if j >= 0:
+            assert passes[j] and t[j] == t[passes].max()
+        else:
+            assert not passes.any()
+    assert np.array_equal(net.weights, before)
+
+
+# ---- exact equality of the indexed search with the paper's full search -----------------------
+
+
+@pytest.mark.parametrize("kind", ["walls", "uniform", "lattice", "repeated"])
+@pytest.mark.parametrize("rho", RHOS)
+@pytest.mark.parametrize("alpha", ALPHAS)
+def test_indexed_equals_full_search(kind: str, rho: float, alpha: float) -> None:
+    x = _stream(kind, 1500, seed=int(rho * 1000) + len(kind))
+    fast, slow = PAFARTNA(rho=rho, alpha=alpha), PAFARTNA(rho=rho, alpha=alpha, index=False)
+    assert np.array_equal(fast.learn_many(x), slow.learn_many(x))
+    _assert_same(fast, slow)
+
+
+@pytest.mark.parametrize("dim", [1, 3, 4])
+def test_other_dimensions_equal_full_search(dim: int) -> None:
+    x = np.random.default_rng(dim).random((800, dim))
+    fast, slow = PAFARTNA(dim=dim, rho=0.85), PAFARTNA(dim=dim, rho=0.85, index=False)
+    assert np.array_equal(fast.learn_many(x), slow.learn_many(x))
+    _assert_same(fast, slow)
+
+
+def test_learn_many_equals_learn_row_by_row() -> None:
+    x = _stream("walls", 3000, 11)
+    batch, single = PAFARTNA(rho=0.99, capacity=16), PAFARTNA(rho=0.99, capacity=16)
+    labels = batch.learn_many(x)
+    assert [single.learn(row) for row in x] == labels.tolist()
+    _assert_same(batch, single)
+
+
+_unit = st.floats(0.0, 1.0, allow_nan=False)
+_point = st.tuples(_unit, _unit)
+_op = st.one_of(
+    st.tuples(st.just("learn"), st.lists(_point, min_size=1, max_size=40)),
+    st.tuples(st.just("prune"), st.integers(0, 10_000), st.booleans()),
+    st.tuples(st.just("update"), st.integers(0, 10_000), _point, _point),
+    st.tuples(st.just("create"), _point, _point),
+)
+
+
+def _apply(net: PAFARTNA, op: tuple) -> object:
+    """Apply one operation; CD operations that the bounds refuse are refused on both networks."""
+    kind = op[0]
+    if kind == "learn":
+        return net.learn_many(np.array(op[1])).tolist()
+    if kind == "create":
+        lo, hi = np.sort(np.array([op[1], op[2]]), axis=0)
+        centre = (lo + hi) / 2
+        half = (hi - lo) / 2 * min(1.0, net.max_size / max((hi - lo).sum(), 1e-300))
+        lo, hi = centre - half, centre + half
+    elif net.n_categories == 0:
+        return None
+    else:
+        j = op[1] % net.n_categories
+        if kind == "prune":
+            return net.prune(j, preserve_order=op[2])
+        lo, hi = np.sort(np.array([op[2], op[3]]), axis=0)
+    try:
+        return net.direct_create(lo, hi) if kind == "create" else net.direct_update(j, lo, hi)
+    except ValueError as exc:
+        return str(exc)
+
+
+@settings(max_examples=60, deadline=None)
+@given(rho=st.sampled_from(RHOS), ops=st.lists(_op, min_size=1, max_size=25))
+def test_indexed_equals_full_search_with_cd_operations(rho: float, ops: list) -> None:
+    fast, slow = PAFARTNA(rho=rho, capacity=16), PAFARTNA(rho=rho, index=False, capacity=16)
+    for op in ops:
+        assert _apply(fast, op) == _apply(slow, op)
+        _assert_same(fast, slow)
+        _assert_bounds(fast)
+
+
+# ---- Theorem 1 and Theorem 2 -------------------------------------------------------------------
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    rho=st.sampled_from(RHOS),
+    alpha=st.sampled_from(ALPHAS),
+    points=st.lists(_point, min_size=1, max_size=120),
+)
+def test_c1_c2_c3_rectangles_grow_and_are_smallest_boxes(
+    rho: float, alpha: float, points: list
+) -> None:
+    net = PAFARTNA(rho=rho, alpha=alpha)
+    x = np.array(points)
+    members: dict[int, list[int]] = {}
+    for i, row in enumerate(x):
+        before = net.weights.copy()
+        n_before = net.n_categories
+        j = net.learn(row)
+        after = net.weights
+        # C1: nothing shrinks (u_j and v_j^c only decrease); only category j can change.
+        assert np.all(after[:n_before] <= before)
+        others = np.arange(n_before) != j
+        assert np.array_equal(after[:n_before][others], before[others])
+        if j == n_before:  # C3: a new category is the point FAR (x, x^c)
+            assert np.array_equal(net.weights[j], np.concatenate([row, 1 - row]))
+        else:
+            assert j < n_before
+        members.setdefault(j, []).append(i)
+        _assert_bounds(net)  # C2
+    # C1: each R_j is the smallest box holding its associated inputs.
+    for j, idx in members.items():
+        assoc = x[idx]
+        expected = np.concatenate([assoc.min(0), 1.0 - assoc.max(0)])
+        assert np.array_equal(net.weights[j], expected)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    rho=st.sampled_from(RHOS),
+    lattice=st.lists(st.tuples(st.integers(0, 100), st.integers(0, 100)), min_size=1, max_size=150),
+)
+def test_c4_second_presentation_changes_nothing(rho: float, lattice: list) -> None:
+    """C4, conservative limit: presenting the training set again leaves every weight unchanged."""
+    x = np.array(lattice) / 100.0
+    net = PAFARTNA(rho=rho, alpha=1e-9)
+    net.learn_many(x)
+    weights = net.weights.copy()
+    net.learn_many(x[::-1])
+    assert np.array_equal(net.weights, weights)
+
+
+@pytest.mark.parametrize("rho", [0.5, 0.9, 0.99])
+def test_c5_categories_stay_bounded_on_an_unbounded_stream(rho: float) -> None:
+    """C5: after every point of a bounded (finite) region has been seen once, no category is born."""
+    rng = np.random.default_rng(5)
+    region = np.stack(np.meshgrid(np.arange(41), np.arange(41)), -1).reshape(-1, 2) / 40.0
+    net = PAFARTNA(rho=rho)
+    net.learn_many(rng.permutation(region))
+    bound = net.n_categories
+    for _ in range(30):
+        net.learn_many(region[rng.integers(0, len(region), size=5000)])
+        assert net.n_categories == bound
+    assert bound <= len(region)
+
+
+def test_repeated_input_selects_the_same_category() -> None:
+    """Theorem 2's proof of C4: an immediate re-presentation resonates with the same category."""
+    x = _stream("uniform", 2000, 9)
+    net = PAFARTNA(rho=0.9, alpha=0.1)
+    for row in x:
+        j = net.learn(row)
+        w = net.weights.copy()
+        assert net.learn(row) == j
+        assert np.array_equal(net.weights, w)
+
+
+# ---- Lemma 1 and pruning -------------------------------------------------------------------------
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    rho=st.sampled_from(RHOS),
+    seed=st.integers(0, 2**32 - 1),
+    keep=st.lists(st.booleans(), min_size=1, max_size=400),
+)
+def test_lemma1_subset_rebuilt_from_its_inputs(rho: float, seed: int, keep: list) -> None:
+    x = _stream("walls", 400, seed)
+    full = PAFARTNA(rho=rho)
+    labels = full.learn_many(x)
+    chosen = [j for j in range(full.n_categories) if keep[j % len(keep)]]
+    subset = PAFARTNA(rho=rho)
+    subset.learn_many(x[np.isin(labels, chosen)])
+    assert np.array_equal(subset.weights, full.weights[chosen])
+
+
+@pytest.mark.parametrize("rho", [0.9, 0.99])
+def test_prune_preserving_order_equals_a_network_that_never_had_it(rho: float) -> None:
+    first, later = _stream("lattice", 1500, 21), _stream("lattice", 1500, 22)
+    net = PAFARTNA(rho=rho)
+    labels = net.learn_many(first)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = int(rng.integers(0, net.n_categories))
+        survivors = [j for j in range(net.n_categories) if j != q]
+        kept = labels != q
+        first, labels = first[kept], labels[kept]
+        labels = labels - (labels > q)
+        net.prune(q, preserve_order=True)
+        never_had = PAFARTNA(rho=rho)
+        never_had.learn_many(first)
+        assert len(survivors) == net.n_categories
+        _assert_same(net, never_had)
+    assert np.array_equal(net.learn_many(later), never_had.learn_many(later))
+    _assert_same(net, never_had)
+
+
+def test_prune_moves_the_last_category_into_the_hole() -> None:
+    """Eqs. (6)–(7): w_j := w_N, then N := N − 1."""
+    net = PAFARTNA(rho=0.99)
+    net.learn_many(_stream("uniform", 300, 1))
+    before = net.weights.copy()
+    net.prune(3)
+    expected = before[:-1].copy()
+    expected[3] = before[-1]
+    assert np.array_equal(net.weights, expected)
+    net.prune(net.n_categories - 1)
+    assert np.array_equal(net.weights, expected[:-1])
+
+
+# ---- CDU and CDC ---------------------------------------------------------------------------------
+
+
+def test_direct_update_shrinks_grows_and_displaces() -> None:
+    net = PAFARTNA(rho=0.8)
+    j = net.direct_create([0.2, 0.2], [0.3, 0.3])
+    assert net.weights[j].tolist() == [0.2, 0.2, 1 - 0.3, 1 - 0.3]
+    for lo, hi in [([0.22, 0.21], [0.25, 0.29]), ([0.15, 0.15], [0.3, 0.3]), ([0.6, 0.6], [0.7, 0.8])]:
+        net.direct_update(j, lo, hi)
+        assert np.allclose(net.rectangles()[j], [lo, hi], atol=1e-15)
+    # Learning resumes from the new box (Section III-B): a point inside changes nothing.
+    assert net.learn([0.65, 0.7]) == j
+    assert np.allclose(net.rectangles()[j], [[0.6, 0.6], [0.7, 0.8]], atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("lower", "upper", "message"),
+    [
+        ([0.1, 0.1], [0.5, 0.5], r"\(5\)"),
+        ([-0.1, 0.1], [0.0, 0.2], r"\(4\)"),
+        ([0.9, 0.9], [1.05, 0.95], r"\(4\)"),
+        ([0.3, 0.3], [0.2, 0.4], "exceeds upper"),
+        ([0.3, np.nan], [0.3, 0.4], "finite"),
+        ([0.3], [0.4], "shape"),
+    ],
+)
+def test_cd_operations_refuse_boxes_that_break_4_or_5(lower, upper, message) -> None:
+    net = PAFARTNA(rho=0.8)
+    j = net.direct_create([0.2, 0.2], [0.3, 0.3])
+    with pytest.raises(ValueError, match=message):
+        net.direct_update(j, lower, upper)
+    with pytest.raises(ValueError, match=message):
+        net.direct_create(lower, upper)
+    assert net.n_categories == 1
+    assert net.weights[0].tolist() == [0.2, 0.2, 1 - 0.3, 1 - 0.3]
+
+
+def test_bad_category_index_is_refused() -> None:
+    net = PAFARTNA(rho=0.8)
+    net.learn([0.1, 0.1])
+    for j in (-1, 1, 1.0):
+        with pytest.raises(ValueError, match="category index"):
+            net.prune(j)
