@@ -227,7 +227,7 @@ def test_c4_second_presentation_changes_nothing(rho: float, lattice: list) -> No
 
 @pytest.mark.parametrize("rho", [0.5, 0.9, 0.99])
 def test_c5_categories_stay_bounded_on_an_unbounded_stream(rho: float) -> None:
-    """C5: after every point of a bounded (finite) region has been seen once, no category is born."""
+    """C5: once every point of a bounded (finite) region has been seen, no category is born."""
     rng = np.random.default_rng(5)
     region = np.stack(np.meshgrid(np.arange(41), np.arange(41)), -1).reshape(-1, 2) / 40.0
     net = PAFARTNA(rho=rho)
@@ -310,7 +310,8 @@ def test_direct_update_shrinks_grows_and_displaces() -> None:
     net = PAFARTNA(rho=0.8)
     j = net.direct_create([0.2, 0.2], [0.3, 0.3])
     assert net.weights[j].tolist() == [0.2, 0.2, 1 - 0.3, 1 - 0.3]
-    for lo, hi in [([0.22, 0.21], [0.25, 0.29]), ([0.15, 0.15], [0.3, 0.3]), ([0.6, 0.6], [0.7, 0.8])]:
+    boxes = [([0.22, 0.21], [0.25, 0.29]), ([0.15, 0.15], [0.3, 0.3]), ([0.6, 0.6], [0.7, 0.8])]
+    for lo, hi in boxes:
         net.direct_update(j, lo, hi)
         assert np.allclose(net.rectangles()[j], [lo, hi], atol=1e-15)
     # Learning resumes from the new box (Section III-B): a point inside changes nothing.
