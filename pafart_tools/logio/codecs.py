@@ -1,0 +1,245 @@
+"""CDR (ROS 2, little-endian XCDR1) encoders and decoders for the log's hot message types.
+
+Hand-written with ``struct`` because the log is written and read message by message in the hot
+loop: on this machine these run several times faster than rosbags' generated serialisers, which
+``tests/test_logio.py`` uses as the independent check, field by field. Cold, nested types
+(MarkerArray, String) go through rosbags' typestore, see ``_typestore``.
+
+Alignment is relative to the end of the 4-byte encapsulation header; every float64 field is
+8-aligned, every other field here is 4-aligned.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from functools import cache
+
+import numpy as np
+
+from ..types import Pose2D, Scan
+
+__all__ = [
+    "decode_laser_scan",
+    "decode_odometry_pose",
+    "decode_pose_stamped",
+    "encode_laser_scan",
+    "encode_laser_scans",
+    "encode_motion",
+    "encode_odometry",
+    "encode_pose_stamped",
+    "encode_tf",
+    "msgdef",
+    "serialize",
+    "typestore",
+]
+
+_HEADER = b"\x00\x01\x00\x00"
+_ZERO36 = (0.0,) * 36
+
+
+_STAMP = struct.Struct("<iI")
+_SCAN_FIELDS = struct.Struct("<7fI")
+_POSE = struct.Struct("<7d")
+_ODOM_TAIL = struct.Struct("<36d6d36d")  # pose covariance, twist, twist covariance
+_ODOM_STILL = _ODOM_TAIL.pack(*([0.0] * 78))
+
+
+@cache
+def _string(text: str, offset: int) -> bytes:
+    """CDR string at ``offset`` (4-aligned): length with NUL, bytes, NUL, pad to 4."""
+    raw = text.encode() + b"\x00"
+    body = struct.pack("<I", len(raw)) + raw
+    return body + b"\x00" * (-(offset + len(body)) % 4)
+
+
+def _pad8(offset: int) -> bytes:
+    return b"\x00" * (-offset % 8)
+
+
+def _quat(theta: float) -> tuple[float, float, float, float]:
+    return 0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2)
+
+
+def _yaw(qx: float, qy: float, qz: float, qw: float) -> float:
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+
+def _header(stamp_ns: int, frame_id: str) -> bytes:
+    """std_msgs/Header starting at a 4-aligned offset."""
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    return _STAMP.pack(sec, nsec) + _string(frame_id, 0)
+
+
+# ---- sensor_msgs/msg/LaserScan --------------------------------------------------------------
+
+
+def encode_laser_scan(scan: Scan, scan_time: float = 0.0) -> bytes:
+    n = len(scan.ranges_m)
+    angle_max = scan.angle_min + scan.angle_increment * max(n - 1, 0)
+    return b"".join((
+        _HEADER,
+        _header(scan.stamp_ns, scan.frame_id),
+        _SCAN_FIELDS.pack(scan.angle_min, angle_max, scan.angle_increment, 0.0, scan_time,
+                          scan.range_min, scan.range_max, n),
+        np.asarray(scan.ranges_m, dtype="<f4").tobytes(),
+        b"\x00\x00\x00\x00",  # no intensities
+    ))
+
+
+def decode_laser_scan(data: bytes | memoryview) -> Scan:
+    buf = memoryview(data)[4:]
+    sec, nsec, length = struct.unpack_from("<iII", buf, 0)
+    frame = bytes(buf[12 : 12 + length - 1]).decode()
+    off = 12 + length
+    off += -off % 4
+    angle_min, _, increment, _, _, range_min, range_max, n = struct.unpack_from("<7fI", buf, off)
+    off += 32
+    ranges = np.frombuffer(buf, dtype="<f4", count=n, offset=off).astype(np.float64)
+    return Scan(sec * 1_000_000_000 + nsec, ranges, float(angle_min), float(increment),
+                float(range_min), float(range_max), frame)
+
+
+def encode_laser_scans(template: Scan, stamps_ns: np.ndarray, ranges: np.ndarray) -> list[bytes]:
+    """``encode_laser_scan`` for many scans sharing ``template``'s angles, limits and frame."""
+    n_beams = ranges.shape[1]
+    angle_max = template.angle_min + template.angle_increment * max(n_beams - 1, 0)
+    frame = _string(template.frame_id, 0)
+    fields = _SCAN_FIELDS.pack(template.angle_min, angle_max, template.angle_increment, 0.0,
+                               0.0, template.range_min, template.range_max, n_beams)
+    data = np.ascontiguousarray(ranges, dtype="<f4").tobytes()
+    width = 4 * n_beams
+    pack = _STAMP.pack
+    out = []
+    for k, stamp in enumerate(stamps_ns.tolist()):
+        sec, nsec = divmod(stamp, 1_000_000_000)
+        out.append(b"".join((_HEADER, pack(sec, nsec), frame, fields,
+                             data[k * width : (k + 1) * width], b"\x00\x00\x00\x00")))
+    return out
+
+
+# ---- nav_msgs/msg/Odometry ------------------------------------------------------------------
+
+
+def encode_odometry(stamp_ns: int, pose: Pose2D, frame_id: str = "odom",
+                    child_frame_id: str = "base_link",
+                    velocity: tuple[float, float] = (0.0, 0.0)) -> bytes:
+    head = _header(stamp_ns, frame_id)
+    child = _string(child_frame_id, 0)
+    tail = _ODOM_STILL if velocity == (0.0, 0.0) else _ODOM_TAIL.pack(
+        *_ZERO36, velocity[0], 0.0, 0.0, 0.0, 0.0, velocity[1], *_ZERO36)
+    return b"".join((_HEADER, head, child, _pad8(len(head) + len(child)),
+                     _POSE.pack(pose.x, pose.y, 0.0, *_quat(pose.theta)), tail))
+
+
+def _skip_header_and_string(buf: memoryview) -> tuple[int, int, str]:
+    sec, nsec, length = struct.unpack_from("<iII", buf, 0)
+    frame = bytes(buf[12 : 12 + length - 1]).decode()
+    off = 12 + length
+    off += -off % 4
+    return sec * 1_000_000_000 + nsec, off, frame
+
+
+def decode_odometry_pose(data: bytes | memoryview) -> tuple[int, Pose2D]:
+    buf = memoryview(data)[4:]
+    stamp, off, _ = _skip_header_and_string(buf)
+    (length,) = struct.unpack_from("<I", buf, off)
+    off += 4 + length
+    off += -off % 8
+    x, y, _, qx, qy, qz, qw = struct.unpack_from("<7d", buf, off)
+    return stamp, Pose2D(x, y, _yaw(qx, qy, qz, qw))
+
+
+# ---- geometry_msgs/msg/PoseStamped ----------------------------------------------------------
+
+
+def encode_pose_stamped(stamp_ns: int, pose: Pose2D, frame_id: str = "map") -> bytes:
+    head = _header(stamp_ns, frame_id)
+    return b"".join((_HEADER, head, _pad8(len(head)),
+                     _POSE.pack(pose.x, pose.y, 0.0, *_quat(pose.theta))))
+
+
+def decode_pose_stamped(data: bytes | memoryview) -> tuple[int, Pose2D]:
+    buf = memoryview(data)[4:]
+    stamp, off, _ = _skip_header_and_string(buf)
+    off += -off % 8
+    x, y, _, qx, qy, qz, qw = struct.unpack_from("<7d", buf, off)
+    return stamp, Pose2D(x, y, _yaw(qx, qy, qz, qw))
+
+
+# ---- tf2_msgs/msg/TFMessage -----------------------------------------------------------------
+
+
+def encode_tf(stamp_ns: int, transforms: list[tuple[str, str, Pose2D]]) -> bytes:
+    """TFMessage of (parent, child, pose of child in parent) planar transforms."""
+    parts = [_HEADER, struct.pack("<I", len(transforms))]
+    off = 4
+    for parent, child, pose in transforms:
+        head = _header(stamp_ns, parent)
+        name = _string(child, 0)
+        off += len(head) + len(name)
+        pad = _pad8(off)
+        off += len(pad) + 56
+        parts += (head, name, pad, _POSE.pack(pose.x, pose.y, 0.0, *_quat(pose.theta)))
+    return b"".join(parts)
+
+
+def encode_motion(stamps_ns: np.ndarray, truth: np.ndarray, odom: np.ndarray
+                  ) -> tuple[list[bytes], list[bytes], list[bytes]]:
+    """Odometry, TF (map→odom, odom→base_link) and ground-truth PoseStamped for many steps.
+
+    truth, odom: (n, 3) x, y, theta. The same bytes as ``encode_odometry``, ``encode_tf`` and
+    ``encode_pose_stamped`` one by one, with the trigonometry done in bulk.
+    """
+    dtheta = truth[:, 2] - odom[:, 2]
+    c, s = np.cos(dtheta), np.sin(dtheta)
+    map_odom = np.stack([truth[:, 0] - (c * odom[:, 0] - s * odom[:, 1]),
+                         truth[:, 1] - (s * odom[:, 0] + c * odom[:, 1]),
+                         np.arctan2(s, c)], 1)
+    rows = []
+    for pose in (odom, truth, map_odom):
+        rows.append(np.stack([pose[:, 0], pose[:, 1], np.sin(pose[:, 2] / 2),
+                              np.cos(pose[:, 2] / 2)], 1).tolist())
+    odom_frame, base, map_frame = _string("odom", 0), _string("base_link", 0), _string("map", 0)
+    # Offsets after the encapsulation header: stamp (8) + frame string, then 8-alignment.
+    odom_pad = _pad8(8 + len(odom_frame) + len(base))
+    truth_pad = _pad8(8 + len(map_frame))
+    tf_first_pad = _pad8(4 + 8 + len(map_frame) + len(odom_frame))
+    tf_second_pad = _pad8(4 + 8 + len(map_frame) + len(odom_frame) + len(tf_first_pad) + 56
+                          + 8 + len(odom_frame) + len(base))
+    two = struct.pack("<I", 2)
+    pack_pose, pack_stamp = _POSE.pack, _STAMP.pack
+    odom_msgs, tf_msgs, truth_msgs = [], [], []
+    for stamp, (ox, oy, oz, ow), (tx, ty, tz, tw), (mx, my, mz, mw) in zip(
+        stamps_ns.tolist(), *rows, strict=True
+    ):
+        t = pack_stamp(*divmod(stamp, 1_000_000_000))
+        o = pack_pose(ox, oy, 0.0, 0.0, 0.0, oz, ow)
+        odom_msgs.append(b"".join((_HEADER, t, odom_frame, base, odom_pad, o, _ODOM_STILL)))
+        tf_msgs.append(b"".join((_HEADER, two, t, map_frame, odom_frame, tf_first_pad,
+                                 pack_pose(mx, my, 0.0, 0.0, 0.0, mz, mw),
+                                 t, odom_frame, base, tf_second_pad, o)))
+        truth_msgs.append(b"".join((_HEADER, t, map_frame, truth_pad,
+                                    pack_pose(tx, ty, 0.0, 0.0, 0.0, tz, tw))))
+    return odom_msgs, tf_msgs, truth_msgs
+
+
+# ---- schemas and cold types -----------------------------------------------------------------
+
+
+@cache
+def typestore():
+    """rosbags' ROS 2 Humble type store: schema texts and the cold message types."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+@cache
+def msgdef(typename: str) -> str:
+    """The ros2msg schema text (with its dependencies) that MCAP stores for ``typename``."""
+    return typestore().generate_msgdef(typename, ros_version=2)[0]
+
+
+def serialize(message: object, typename: str) -> bytes:
+    return bytes(typestore().serialize_cdr(message, typename))

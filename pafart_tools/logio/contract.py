@@ -1,0 +1,30 @@
+"""The log contract (``shared/design/ARCHITECTURE.md``): topics, types, frames, metadata keys."""
+
+from __future__ import annotations
+
+FORMAT_VERSION = 1
+METADATA_NAME = "pafart"
+
+SCAN = "/scan"
+IR = "/ir"
+ODOM = "/odom"
+TF = "/tf"
+TF_STATIC = "/tf_static"
+TRUTH_POSE = "/ground_truth/pose"
+TRUTH_WORLD = "/ground_truth/world"
+EVENTS = "/pafart/events"
+
+TOPIC_TYPES = {
+    SCAN: "sensor_msgs/msg/LaserScan",
+    IR: "sensor_msgs/msg/LaserScan",
+    ODOM: "nav_msgs/msg/Odometry",
+    TF: "tf2_msgs/msg/TFMessage",
+    TF_STATIC: "tf2_msgs/msg/TFMessage",
+    TRUTH_POSE: "geometry_msgs/msg/PoseStamped",
+    TRUTH_WORLD: "visualization_msgs/msg/MarkerArray",
+    EVENTS: "std_msgs/msg/String",
+}
+
+# Obstacle markers: ns = obstacle id (the string the scenario names), id = 0, height 0.5 m,
+# text = JSON {"id", "rect"} with the exact rectangle (CUBE centre and scale round it).
+OBSTACLE_HEIGHT_M = 0.5

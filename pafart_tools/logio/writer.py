@@ -1,0 +1,224 @@
+"""Write ``log.mcap``: ROS 2 MCAP (profile ros2, cdr messages, ros2msg schemas), atomically.
+
+The file is written under a temporary name beside the target and renamed only when ``close``
+succeeds; an exception inside the ``with`` block leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..errors import LogError
+from ..types import Event, Pose2D, Step, StepBatch, WorldUpdate
+from . import codecs
+from . import contract as c
+
+__all__ = ["LogWriter"]
+
+_NO_OFFSET = Pose2D(0.0, 0.0, 0.0)
+
+
+class LogWriter:
+    """``with LogWriter(path, metadata) as log: log.write_step(step) ...``
+
+    Refuses to overwrite an existing file unless ``overwrite=True``; metadata values are
+    JSON-encoded into the ``pafart`` metadata record next to ``format_version``.
+    """
+
+    def __init__(self, path: str | Path, metadata: dict[str, Any], *, overwrite: bool = True,
+                 laser_mount: Pose2D = _NO_OFFSET) -> None:
+        self.path = Path(path)
+        self._metadata = metadata
+        self._overwrite = overwrite
+        self._mount = laser_mount
+        self._file = None
+        self._tmp: Path | None = None
+        self._writer = None
+        self._channels: dict[str, int] = {}
+        self._sequence: dict[int, int] = {}
+
+    # ---- lifetime --------------------------------------------------------------------------
+
+    def open(self) -> LogWriter:
+        from mcap.writer import CompressionType, Writer
+
+        if self._writer is not None:
+            raise LogError(f"{self.path}: writer is already open")
+        if self.path.exists() and not self._overwrite:
+            raise LogError(f"{self.path}: exists; choose another output or allow overwriting")
+        directory = self.path.parent if str(self.path.parent) else Path(".")
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".partial",
+                                       dir=directory)
+        except OSError as exc:
+            raise LogError(f"{self.path}: cannot write here: {exc.strerror or exc}") from None
+        self._tmp = Path(tmp)
+        self._file = os.fdopen(fd, "wb")
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")
+        meta = {"format_version": str(c.FORMAT_VERSION), "tool_version": __version__}
+        meta.update({k: v if isinstance(v, str) else json.dumps(v)
+                     for k, v in self._metadata.items()})
+        self._writer.add_metadata(c.METADATA_NAME, meta)
+        return self
+
+    def close(self) -> None:
+        """Finish the MCAP summary and move the file into place."""
+        if self._writer is None:
+            return
+        try:
+            self._writer.finish()
+            self._file.close()
+            os.replace(self._tmp, self.path)
+        except OSError as exc:
+            self.abort()
+            raise LogError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
+        self._writer = None
+
+    def abort(self) -> None:
+        """Drop the partial file."""
+        if self._file is not None and not self._file.closed:
+            self._file.close()
+        if self._tmp is not None and self._tmp.exists():
+            self._tmp.unlink()
+        self._writer = None
+
+    def __enter__(self) -> LogWriter:
+        return self.open()
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    # ---- records ---------------------------------------------------------------------------
+
+    def _register(self, topic: str) -> int:
+        if self._writer is None:
+            raise LogError(f"{self.path}: write before open()")
+        typename = c.TOPIC_TYPES[topic]
+        schema = self._writer.register_schema(typename, "ros2msg",
+                                              codecs.msgdef(typename).encode())
+        channel = self._writer.register_channel(topic, "cdr", schema)
+        self._channels[topic] = channel
+        self._sequence[channel] = 0
+        return channel
+
+    def write(self, topic: str, stamp_ns: int, data: bytes) -> None:
+        channel = self._channels.get(topic)
+        if channel is None:
+            channel = self._register(topic)
+        sequence = self._sequence[channel]
+        self._sequence[channel] = sequence + 1
+        self._writer.add_message(channel, stamp_ns, data, stamp_ns, sequence)
+
+    def write_static_tf(self, stamp_ns: int = 0) -> None:
+        self.write(c.TF_STATIC, stamp_ns, codecs.encode_tf(stamp_ns,
+                                                           [("base_link", "laser", self._mount)]))
+
+    def write_step(self, step: Step) -> None:
+        """Laser, IR, odometry, tf and ground-truth pose, all at the step's stamp."""
+        t = step.stamp_ns
+        if step.laser is not None:
+            self.write(c.SCAN, t, codecs.encode_laser_scan(step.laser))
+        if step.ir is not None:
+            self.write(c.IR, t, codecs.encode_laser_scan(step.ir))
+        if step.odom is not None:
+            self.write(c.ODOM, t, codecs.encode_odometry(t, step.odom))
+            transforms = [("odom", "base_link", step.odom)]
+            if step.truth is not None:
+                transforms.insert(0, ("map", "odom", _map_to_odom(step.truth, step.odom)))
+            self.write(c.TF, t, codecs.encode_tf(t, transforms))
+        if step.truth is not None:
+            self.write(c.TRUTH_POSE, t, codecs.encode_pose_stamped(t, step.truth))
+
+    def write_batch(self, batch: StepBatch) -> None:
+        """``write_step`` for every step of a batch, encoding in bulk."""
+        stamps = batch.stamps_ns
+        streams = [(c.SCAN, codecs.encode_laser_scans(batch.laser_template, stamps, batch.laser))]
+        if batch.ir_template is not None:
+            streams.append((c.IR, codecs.encode_laser_scans(batch.ir_template, stamps, batch.ir)))
+        odom, tf, truth = codecs.encode_motion(stamps, batch.truth, batch.odom)
+        streams += [(c.ODOM, odom), (c.TF, tf), (c.TRUTH_POSE, truth)]
+        for topic, _ in streams:
+            if topic not in self._channels:
+                self._register(topic)
+        channels = [self._channels[topic] for topic, _ in streams]
+        add = self._writer.add_message
+        sequence = self._sequence
+        for k, stamp in enumerate(stamps.tolist()):
+            for channel, (_, messages) in zip(channels, streams, strict=True):
+                add(channel, stamp, messages[k], stamp, sequence[channel])
+                sequence[channel] += 1
+
+    def write_world(self, update: WorldUpdate) -> None:
+        self.write(c.TRUTH_WORLD, update.stamp_ns, _world_markers(update))
+
+    def write_event(self, event: Event) -> None:
+        ts = codecs.typestore()
+        text = json.dumps({"kind": event.kind, **event.data}, sort_keys=True)
+        self.write(c.EVENTS, event.stamp_ns,
+                   codecs.serialize(ts.types["std_msgs/msg/String"](data=text),
+                                    "std_msgs/msg/String"))
+
+    def write_record(self, record: Step | StepBatch | Event | WorldUpdate) -> None:
+        if isinstance(record, StepBatch):
+            self.write_batch(record)
+        elif isinstance(record, Step):
+            self.write_step(record)
+        elif isinstance(record, WorldUpdate):
+            self.write_world(record)
+        else:
+            self.write_event(record)
+
+
+def _map_to_odom(truth: Pose2D, odom: Pose2D) -> Pose2D:
+    """T_map_odom = T_map_base · T_odom_base⁻¹."""
+    dtheta = truth.theta - odom.theta
+    c, s = math.cos(dtheta), math.sin(dtheta)
+    return Pose2D(truth.x - (c * odom.x - s * odom.y), truth.y - (s * odom.x + c * odom.y),
+                  math.atan2(s, c))
+
+
+def _world_markers(update: WorldUpdate) -> bytes:
+    ts = codecs.typestore()
+    T = ts.types
+    sec, nsec = divmod(update.stamp_ns, 1_000_000_000)
+    header = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec,
+                                                                              nanosec=nsec),
+                                      frame_id="map")
+    marker_type = T["visualization_msgs/msg/Marker"]
+
+    def marker(ns: str, rect, action: int):
+        x0, y0, x1, y1 = rect
+        h = c.OBSTACLE_HEIGHT_M
+        return marker_type(
+            header=header, ns=ns, id=0, type=marker_type.CUBE, action=action,
+            pose=T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=(x0 + x1) / 2, y=(y0 + y1) / 2, z=h / 2),
+                orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)),
+            scale=T["geometry_msgs/msg/Vector3"](x=x1 - x0, y=y1 - y0, z=h),
+            color=T["std_msgs/msg/ColorRGBA"](r=0.5, g=0.5, b=0.5, a=1.0),
+            lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+            frame_locked=False, points=[], colors=[], texture_resource="",
+            texture=T["sensor_msgs/msg/CompressedImage"](
+                header=header, format="", data=np.zeros(0, dtype=np.uint8)),
+            uv_coordinates=[], text=json.dumps({"id": ns, "rect": list(rect)}), mesh_resource="",
+            mesh_file=T["visualization_msgs/msg/MeshFile"](
+                filename="", data=np.zeros(0, dtype=np.uint8)),
+            mesh_use_embedded_materials=False,
+        )
+
+    markers = [marker(oid, (0, 0, 0, 0), marker_type.DELETE) for oid in update.removed]
+    markers += [marker(oid, rect, marker_type.ADD) for oid, rect in update.added.items()]
+    message = T["visualization_msgs/msg/MarkerArray"](markers=markers)
+    return codecs.serialize(message, "visualization_msgs/msg/MarkerArray")

@@ -1,0 +1,289 @@
+"""Closed-loop 2-D simulation: a disc robot with a planar laser and an IR ring (Section VII).
+
+Motion is turn-on-the-spot, then straight at ``max_speed``; a straight move stops when it would
+come closer than ``stop_distance`` to an obstacle ahead (the robot detects, it does not avoid).
+Sensors are sampled every ``dt``, at the same stamp as the true and odometry poses, and are cast
+exactly against the world present at that stamp.
+
+Odometry integrates each straight step with noise proportional to the distance travelled
+(``trans_noise`` m and ``rot_noise`` rad of standard deviation per metre); turns on the spot are
+exact. Encoders are reset to the true start pose at every trial start.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..geometry import cast_rays, disc_clearance
+from ..types import Event, Scan, Step, StepBatch, WorldUpdate
+from .scenario import Scenario, Trial
+from .world import World
+
+__all__ = ["SimSummary", "simulate", "simulate_batches"]
+
+_BATCH = 512
+_EPS = 1e-9
+
+
+@dataclass
+class SimSummary:
+    """What a simulation did, filled in as it runs."""
+
+    duration_s: float = 0.0
+    scans: int = 0
+    changes: int = 0
+    stuck: int = 0
+    trials: list[dict] = field(default_factory=list)
+
+
+class _Robot:
+    def __init__(self, start: tuple[float, float, float]) -> None:
+        self.x, self.y, self.theta = start
+        self.ox, self.oy, self.otheta = start
+        self.travelled = 0.0
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def simulate(
+    scenario: Scenario, seed: int | None = None, summary: SimSummary | None = None
+) -> Iterator[Step | Event | WorldUpdate]:
+    """Yield the log's records in time order: steps, world updates and events.
+
+    Raises ``ScenarioError`` for a trial without waypoints (goal mode needs the navigator).
+    """
+    for item in simulate_batches(scenario, seed, summary):
+        if isinstance(item, StepBatch):
+            yield from item.steps()
+        else:
+            yield item
+
+
+def simulate_batches(
+    scenario: Scenario, seed: int | None = None, summary: SimSummary | None = None
+) -> Iterator[StepBatch | Event | WorldUpdate]:
+    """As ``simulate``, with consecutive steps grouped into ``StepBatch`` arrays."""
+    for i, trial in enumerate(scenario.trials):
+        if trial.waypoints is None:
+            raise ScenarioError(
+                f"scenario {scenario.name!r}: trials[{i}] has no waypoints; goal mode needs the "
+                "navigator, which this version does not have yet: give the trial waypoints"
+            )
+    sim = _Simulation(scenario, scenario.seed if seed is None else seed,
+                      summary if summary is not None else SimSummary())
+    yield from sim.run()
+
+
+class _Simulation:
+    def __init__(self, scenario: Scenario, seed: int, summary: SimSummary) -> None:
+        self.sc = scenario
+        self.summary = summary
+        laser_ss, ir_ss, odom_ss = np.random.SeedSequence(seed).spawn(3)
+        self.laser_rng = np.random.default_rng(laser_ss)
+        self.ir_rng = np.random.default_rng(ir_ss)
+        self.odom_rng = np.random.default_rng(odom_ss)
+        self.world = World(scenario.bounds, scenario.obstacles)
+        self.step_ns = round(scenario.robot.dt * 1e9)
+        lz = scenario.laser
+        self.laser_angles = lz.angle_min + lz.angle_increment * np.arange(lz.beams)
+        self.ir_angles = scenario.ir.angle_increment * np.arange(scenario.ir.count)
+        self.stamp_ns = 0
+        self._pending: list[tuple] = []
+        empty = np.empty(0)
+        self._laser_template = Scan(0, empty, lz.angle_min, lz.angle_increment, 0.0,
+                                    lz.max_range, "laser")
+        irs = scenario.ir
+        self._ir_template = Scan(0, empty, 0.0, irs.angle_increment, 0.0, irs.max_range,
+                                 "base_link") if irs.count else None
+        self._queue: list = []
+
+    # ---- output ----------------------------------------------------------------------------
+
+    def _emit(self, item) -> None:
+        self._flush()
+        self._queue.append(item)
+
+    def _sample(self, robot: _Robot) -> None:
+        self._pending.append((self.stamp_ns, robot.x, robot.y, robot.theta,
+                              robot.ox, robot.oy, robot.otheta))
+        if len(self._pending) >= _BATCH:
+            self._flush()
+
+    def _flush(self) -> None:
+        """Cast every pending pose's beams in one vectorised call against the current world."""
+        if not self._pending:
+            return
+        rows = np.array(self._pending)
+        truth, odom = rows[:, 1:4], rows[:, 4:7]
+        self._queue.append(StepBatch(
+            rows[:, 0].astype(np.int64), truth, odom,
+            self._cast_laser(truth), self._cast_ir(truth), self._laser_template,
+            self._ir_template,
+        ))
+        self.summary.scans += len(rows)
+        self._pending.clear()
+
+    def _cast_laser(self, truth: np.ndarray) -> np.ndarray:
+        lz = self.sc.laser
+        mx, my, myaw = lz.mount
+        c, s = np.cos(truth[:, 2]), np.sin(truth[:, 2])
+        origin = np.stack([truth[:, 0] + c * mx - s * my, truth[:, 1] + s * mx + c * my], 1)
+        angles = truth[:, 2:3] + myaw + self.laser_angles[None, :]
+        ranges = cast_rays(origin, angles, self.world.boxes, self.sc.bounds,
+                           lz.max_range)
+        return self._noisy(ranges, lz.noise_std, lz.max_range, self.laser_rng)
+
+    def _cast_ir(self, truth: np.ndarray) -> np.ndarray:
+        irs = self.sc.ir
+        if not irs.count:
+            return np.empty((len(truth), 0))
+        angles = truth[:, 2:3] + self.ir_angles[None, :]
+        ranges = cast_rays(truth[:, :2], angles, self.world.boxes, self.sc.bounds,
+                           irs.max_range)
+        return self._noisy(ranges, irs.noise_std, irs.max_range, self.ir_rng)
+
+    @staticmethod
+    def _noisy(ranges: np.ndarray, std: float, max_range: float, rng) -> np.ndarray:
+        if std <= 0:
+            return ranges
+        noisy = np.maximum(ranges + rng.normal(0.0, std, ranges.shape), 0.0)
+        return np.where(np.isfinite(ranges) & (noisy <= max_range), noisy, np.inf)
+
+    # ---- the run ---------------------------------------------------------------------------
+
+    def run(self) -> Iterator[StepBatch | Event | WorldUpdate]:
+        self._emit(WorldUpdate(0, self.world.present, ()))
+        for index, trial in enumerate(self.sc.trials):
+            self._trial(index, trial)
+            yield from self._drain()
+            self.stamp_ns += self.step_ns
+        self.summary.duration_s = self.stamp_ns / 1e9
+        self._flush()
+        yield from self._drain()
+
+    def _drain(self):
+        self._flush()
+        queue, self._queue = self._queue, []
+        yield from queue
+
+    def _trial(self, index: int, trial: Trial) -> None:
+        t0 = self.stamp_ns
+        deadline = t0 + round(trial.time_limit * 1e9)
+        schedule = [(t0 + round(c.at * 1e9), c) for c in trial.changes]
+        self._emit(Event(t0, "trial_start", {
+            "trial": index, "start": [trial.start[0], trial.start[1], trial.start[2]],
+            "goal": list(trial.goal) if trial.goal else None,
+            "waypoints": [list(w) for w in trial.waypoints or ()],
+        }))
+        self._due = schedule
+        self._apply_due()
+        robot = _Robot(trial.start)
+        self._sample(robot)
+        stuck = 0
+        timed_out = False
+        for wx, wy in trial.waypoints or ():
+            outcome = self._drive_to(robot, wx, wy, deadline)
+            if outcome == "timeout":
+                timed_out = True
+                break
+            if outcome == "stuck":
+                stuck += 1
+                self._emit(Event(self.stamp_ns, "stuck", {
+                    "trial": index, "pose": [robot.x, robot.y, robot.theta],
+                    "waypoint": [wx, wy]}))
+        while self._due:  # changes scheduled after the route ends still happen, in order
+            self.stamp_ns = max(self.stamp_ns, self._due[0][0])
+            self._apply_due()
+        self.summary.stuck += stuck
+        result = {"trial": index, "t_start": t0 / 1e9, "t_end": self.stamp_ns / 1e9,
+                  "path_length": robot.travelled, "stuck_count": stuck,
+                  "success": not timed_out, "timed_out": timed_out}
+        self.summary.trials.append(result)
+        self._emit(Event(self.stamp_ns, "trial_end", result))
+
+    def _apply_due(self) -> bool:
+        changed = False
+        while self._due and self._due[0][0] <= self.stamp_ns:
+            _, change = self._due.pop(0)
+            self._flush()  # steps before this stamp saw the old world
+            added, removed = self.world.apply(change)
+            self._queue.append(WorldUpdate(self.stamp_ns, added, removed))
+            self._queue.append(Event(self.stamp_ns, "world_change", {
+                "added": {k: list(v) for k, v in added.items()}, "removed": list(removed)}))
+            self.summary.changes += 1
+            changed = True
+        return changed
+
+    def _tick(self, robot: _Robot, deadline: int) -> bool:
+        """Advance the clock one dt, apply due changes and sample; False past the deadline."""
+        self.stamp_ns += self.step_ns
+        changed = self._apply_due()
+        self._sample(robot)
+        self._world_changed = self._world_changed or changed
+        return self.stamp_ns < deadline
+
+    def _drive_to(self, robot: _Robot, wx: float, wy: float, deadline: int) -> str:
+        spec = self.sc.robot
+        self._world_changed = False
+        dist = math.hypot(wx - robot.x, wy - robot.y)
+        if dist < _EPS:
+            return "reached"
+        heading = math.atan2(wy - robot.y, wx - robot.x)
+        turn = _wrap(heading - robot.theta)
+        max_turn = spec.max_turn_rate * spec.dt
+        while abs(turn) > _EPS:
+            delta = math.copysign(min(abs(turn), max_turn), turn)
+            robot.theta = _wrap(robot.theta + delta)
+            robot.otheta = _wrap(robot.otheta + delta)
+            turn -= delta
+            if abs(turn) <= _EPS:
+                robot.theta = heading
+            if not self._tick(robot, deadline):
+                return "timeout"
+        remaining = dist
+        allowed = self._allowed(robot)
+        step_len = spec.max_speed * spec.dt
+        while remaining > _EPS:
+            if self._world_changed:
+                allowed = self._allowed(robot)
+                self._world_changed = False
+            s = min(step_len, remaining)
+            blocked = s > allowed
+            if blocked:
+                s = max(allowed, 0.0)
+            self._move(robot, s)
+            remaining -= s
+            allowed -= s
+            if not self._tick(robot, deadline):
+                return "timeout"
+            if blocked:
+                return "stuck"
+        return "reached"
+
+    def _allowed(self, robot: _Robot) -> float:
+        spec = self.sc.robot
+        clearance = disc_clearance((robot.x, robot.y), robot.theta, spec.radius,
+                                   self.world.boxes, self.sc.bounds)
+        return clearance - spec.stop_distance
+
+    def _move(self, robot: _Robot, s: float) -> None:
+        if s <= 0:
+            return
+        spec = self.sc.robot
+        robot.x += s * math.cos(robot.theta)
+        robot.y += s * math.sin(robot.theta)
+        robot.travelled += s
+        ds = s
+        if spec.trans_noise > 0:
+            ds += self.odom_rng.normal(0.0, spec.trans_noise * s)
+        if spec.rot_noise > 0:
+            robot.otheta = _wrap(robot.otheta + self.odom_rng.normal(0.0, spec.rot_noise * s))
+        robot.ox += ds * math.cos(robot.otheta)
+        robot.oy += ds * math.sin(robot.otheta)

@@ -1,0 +1,90 @@
+"""Records shared across the toolkit: plain, immutable, numpy-friendly."""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+
+__all__ = ["Event", "Pose2D", "Scan", "Step", "StepBatch", "WorldUpdate"]
+
+
+class Pose2D(NamedTuple):
+    """Planar pose: metres and radians."""
+
+    x: float
+    y: float
+    theta: float
+
+
+class Scan(NamedTuple):
+    """One planar range scan in its sensor frame; no-return beams are ``inf``."""
+
+    stamp_ns: int
+    ranges_m: np.ndarray
+    angle_min: float
+    angle_increment: float
+    range_min: float
+    range_max: float
+    frame_id: str
+
+    @property
+    def angles_rad(self) -> np.ndarray:
+        return self.angle_min + self.angle_increment * np.arange(len(self.ranges_m))
+
+
+class Step(NamedTuple):
+    """Everything the robot sensed at one time stamp."""
+
+    stamp_ns: int
+    laser: Scan | None
+    ir: Scan | None
+    odom: Pose2D | None
+    truth: Pose2D | None
+
+
+class WorldUpdate(NamedTuple):
+    """Ground truth: obstacles added (id -> (x0, y0, x1, y1)) and removed at ``stamp_ns``."""
+
+    stamp_ns: int
+    added: dict[str, tuple[float, float, float, float]]
+    removed: tuple[str, ...]
+
+
+class Event(NamedTuple):
+    """A `/pafart/events` record: trial_start, trial_end, world_change, stuck, ..."""
+
+    stamp_ns: int
+    kind: str
+    data: dict[str, Any]
+
+
+class StepBatch(NamedTuple):
+    """Consecutive steps as arrays: the simulator's bulk output, cheap to write.
+
+    ``truth`` and ``odom`` are (n, 3) x, y, theta; ``laser`` and ``ir`` are (n, beams) ranges,
+    ``ir`` with zero columns when there is no IR ring. ``laser_template``/``ir_template`` hold
+    the per-scan constants (angles, limits, frame) with empty ranges.
+    """
+
+    stamps_ns: np.ndarray
+    truth: np.ndarray
+    odom: np.ndarray
+    laser: np.ndarray
+    ir: np.ndarray
+    laser_template: Scan
+    ir_template: Scan | None
+
+    def steps(self) -> list[Step]:
+        lt, it = self.laser_template, self.ir_template
+        out = []
+        for k in range(len(self.stamps_ns)):
+            stamp = int(self.stamps_ns[k])
+            out.append(Step(
+                stamp,
+                lt._replace(stamp_ns=stamp, ranges_m=self.laser[k]),
+                it._replace(stamp_ns=stamp, ranges_m=self.ir[k]) if it is not None else None,
+                Pose2D(*self.odom[k].tolist()),
+                Pose2D(*self.truth[k].tolist()),
+            ))
+        return out
