@@ -29,5 +29,15 @@ def cli() -> None:
     """
 
 
+def _register() -> None:
+    from .record import info_command, record_command
+
+    cli.add_command(record_command)
+    cli.add_command(info_command)
+
+
+_register()
+
+
 def main() -> None:
     cli()

@@ -161,9 +161,10 @@ class _Simulation:
     def run(self) -> Iterator[StepBatch | Event | WorldUpdate]:
         self._emit(WorldUpdate(0, self.world.present, ()))
         for index, trial in enumerate(self.sc.trials):
+            if index:
+                self.stamp_ns += self.step_ns
             self._trial(index, trial)
             yield from self._drain()
-            self.stamp_ns += self.step_ns
         self.summary.duration_s = self.stamp_ns / 1e9
         self._flush()
         yield from self._drain()

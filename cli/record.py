@@ -1,0 +1,89 @@
+"""`pafart record` and `pafart info`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from pafart_tools.logio.describe import describe_log
+from pafart_tools.record import record
+from pafart_tools.scenarios import builtin_scenarios, resolve_scenario
+from pafart_tools.sim import load_scenario
+
+
+@click.command("record")
+@click.argument("scenario", metavar="SCENARIO")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Log to write (MCAP); written atomically.")
+@click.option("--seed", type=int, default=None, help="Override the scenario's seed.")
+def record_command(scenario: str, output: Path, seed: int | None) -> None:
+    """Simulate SCENARIO and write its log.
+
+    SCENARIO is a scenario file (.toml, format 1) or the name of a built-in scenario
+    (datasets/scenarios/), e.g. `pafart record exp2-object-removed -o exp2.mcap`.
+    """
+    path = resolve_scenario(scenario)
+    if not path.exists():
+        names = ", ".join(builtin_scenarios())
+        raise click.BadParameter(f"no file {scenario!r} and no built-in scenario of that name "
+                                 f"(built-in: {names})", param_hint="SCENARIO")
+    sc = load_scenario(path)
+    with click.progressbar(length=len(sc.trials), label=f"recording {sc.name}",
+                           file=click.get_text_stream("stderr"), show_pos=True) as bar:
+        done = [0]
+
+        def progress(trials_done: int, total: int) -> None:
+            bar.update(trials_done - done[0])
+            done[0] = trials_done
+
+        summary = record(sc, output, seed=seed, progress=progress)
+    click.echo(
+        f"Recorded {output}: {summary.duration_s:.1f} s of simulated time, {summary.scans} "
+        f"scans in {len(sc.trials)} trial(s), {summary.changes} world change(s), "
+        f"{summary.stuck} stuck event(s)."
+    )
+
+
+@click.command("info")
+@click.argument("log", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
+def info_command(log: Path, as_json: bool) -> None:
+    """Describe LOG: format, duration, topics, metadata, trials and world changes."""
+    d = describe_log(log)
+    if as_json:
+        click.echo(json.dumps({
+            "path": str(d.path), "format_version": d.format_version,
+            "duration_s": d.duration_s,
+            "topics": [{"topic": t.topic, "type": t.type, "count": t.count,
+                        "rate_hz": d.rate_hz(t)} for t in d.topics],
+            "metadata": d.metadata, "trials": d.trials, "changes": d.changes,
+        }, indent=2))
+        return
+    click.echo(f"{d.path}  (log format {d.format_version}, {d.duration_s:.1f} s)")
+    click.echo("\ntopics:")
+    width = max((len(t.topic) for t in d.topics), default=5)
+    for t in d.topics:
+        click.echo(f"  {t.topic:<{width}}  {t.type:<38} {t.count:>8} msgs  "
+                   f"{d.rate_hz(t):7.2f} Hz")
+    click.echo("\nmetadata:")
+    for key, value in d.metadata.items():
+        if key == "trials":
+            continue
+        text = value if isinstance(value, str) else json.dumps(value)
+        click.echo(f"  {key}: {text if len(text) <= 90 else text[:87] + '...'}")
+    if d.trials:
+        click.echo("\ntrials:")
+        for t in d.trials:
+            click.echo(f"  {t.get('trial')}: {t.get('t_start', 0):8.1f} s - "
+                       f"{t.get('t_end', float('nan')):8.1f} s  path "
+                       f"{t.get('path_length', float('nan')):6.2f} m  stuck "
+                       f"{t.get('stuck_count', 0)}  {'ok' if t.get('success') else 'FAILED'}")
+    if d.changes:
+        click.echo("\nworld changes:")
+        for ch in d.changes:
+            parts = [f"remove {', '.join(ch['removed'])}"] if ch.get("removed") else []
+            if ch.get("added"):
+                parts.append(f"add {', '.join(ch['added'])}")
+            click.echo(f"  {ch['t']:8.1f} s  {'; '.join(parts)}")
