@@ -22,6 +22,7 @@ from ..errors import LogError
 from ..types import Event, Scan, Step, WorldUpdate
 from . import codecs
 from . import contract as c
+from .chunks import chunks_in_order, iter_chunk_messages
 
 __all__ = ["LogReader", "TopicInfo", "open_log"]
 
@@ -131,31 +132,45 @@ class LogReader:
         pending: dict[str, Any] = {}
         stamp = None
         try:
-            for _, channel, message in self._reader.iter_messages(
-                topics=wanted, start_time=start_ns, end_time=stop_ns, log_time_order=True
-            ):
-                role = self._roles[channel.topic]
-                t = message.log_time
+            for topic, t, data in self._messages(wanted, start_ns, stop_ns):
+                role = self._roles[topic]
                 if pending and (t != stamp or role in ("truth_world", "events")):
                     yield _step(stamp, pending)
                     pending = {}
                 stamp = t
                 if role == "scan" or role == "ir":
-                    pending[role] = codecs.decode_laser_scan(message.data)
+                    pending[role] = codecs.decode_laser_scan(data)
                 elif role == "odom":
-                    pending[role] = codecs.decode_odometry_pose(message.data)[1]
+                    pending[role] = codecs.decode_odometry_pose(data)[1]
                 elif role == "truth_pose":
-                    pending[role] = codecs.decode_pose_stamped(message.data)[1]
+                    pending[role] = codecs.decode_pose_stamped(data)[1]
                 elif role == "truth_world":
-                    yield _world(t, message.data)
+                    yield _world(t, data)
                 else:
-                    yield _event(t, message.data)
+                    yield _event(t, data)
         except LogError:
             raise
         except Exception as exc:
             raise LogError(f"{self.path}: damaged log ({_why(exc)})") from None
         if pending:
             yield _step(stamp, pending)
+
+    def _messages(self, topics: list[str], start_ns: int | None, stop_ns: int | None
+                  ) -> Iterator[tuple[str, int, bytes | memoryview]]:
+        """(topic, log time, payload) in time order: the fast chunk loop on an indexed log whose
+        chunks do not overlap in time, mcap's own ordered reader otherwise."""
+        summary = self._summary
+        chunks = chunks_in_order(summary) if summary and summary.chunk_indexes else None
+        if chunks is None:
+            for _, channel, message in self._reader.iter_messages(
+                topics=topics, start_time=start_ns, end_time=stop_ns, log_time_order=True
+            ):
+                yield channel.topic, message.log_time, message.data
+            return
+        ids = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in topics}
+        for cid, log_time, data in iter_chunk_messages(self._file, chunks, set(ids), start_ns,
+                                                       stop_ns):
+            yield ids[cid], log_time, data
 
     def steps(self, start_ns: int | None = None, stop_ns: int | None = None) -> Iterator[Step]:
         """Only the sensor steps."""

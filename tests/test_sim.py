@@ -1,0 +1,112 @@
+"""The simulator: exact sensors, motion, changes at their times, determinism."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from conftest import SCENARIOS
+from test_geometry import brute_force_range
+
+from pafart_tools.sim import load_scenario, simulate
+from pafart_tools.sim.simulator import SimSummary
+from pafart_tools.types import Event, Step, WorldUpdate
+
+
+def _noiseless(name: str):
+    sc = load_scenario(SCENARIOS[name])
+    return dataclasses.replace(sc, laser=dataclasses.replace(sc.laser, noise_std=0.0),
+                               ir=dataclasses.replace(sc.ir, noise_std=0.0))
+
+
+@pytest.mark.parametrize("name", ["smoke", "exp2-object-removed"])
+def test_every_beam_equals_brute_force(name: str) -> None:
+    sc = _noiseless(name)
+    present = {}
+    checked = 0
+    for k, item in enumerate(simulate(sc)):
+        if isinstance(item, WorldUpdate):
+            for oid in item.removed:
+                del present[oid]
+            present.update(item.added)
+        if not isinstance(item, Step) or k % 3:
+            continue
+        boxes = list(present.values())
+        x, y, th = item.truth
+        mx, my, myaw = sc.laser.mount
+        ox = x + math.cos(th) * mx - math.sin(th) * my
+        oy = y + math.sin(th) * mx + math.cos(th) * my
+        for scan, (sx, sy), yaw in ((item.laser, (ox, oy), th + myaw), (item.ir, (x, y), th)):
+            for angle, r in zip(scan.angles_rad, scan.ranges_m, strict=True):
+                expected = brute_force_range(sx, sy, yaw + angle, boxes, sc.bounds, scan.range_max)
+                assert (math.isinf(r) and math.isinf(expected)) or abs(r - expected) <= 1e-9
+                checked += 1
+    assert checked > 1000
+
+
+def test_robot_stays_clear_and_odometry_is_exact_without_noise() -> None:
+    sc = _noiseless("smoke")
+    boxes = {}
+    for item in simulate(sc):
+        if isinstance(item, WorldUpdate):
+            for oid in item.removed:
+                del boxes[oid]
+            boxes.update(item.added)
+        if isinstance(item, Step):
+            x, y, _ = item.truth
+            assert sc.bounds[0] + sc.robot.radius <= x <= sc.bounds[2] - sc.robot.radius
+            for x0, y0, x1, y1 in boxes.values():
+                assert math.hypot(max(x0 - x, 0, x - x1), max(y0 - y, 0, y - y1)) >= \
+                    sc.robot.radius - 1e-9
+            assert np.allclose(item.odom[:2], item.truth[:2], atol=1e-9)
+            dtheta = item.odom.theta - item.truth.theta
+            assert abs(math.atan2(math.sin(dtheta), math.cos(dtheta))) <= 1e-9
+
+
+def test_stop_on_detection_is_logged() -> None:
+    sc = load_scenario(SCENARIOS["smoke"])
+    trial = dataclasses.replace(sc.trials[0], waypoints=((2.9, 0.5),))  # into the east wall
+    summary = SimSummary()
+    items = list(simulate(dataclasses.replace(sc, trials=(trial,)), summary=summary))
+    stuck = [i for i in items if isinstance(i, Event) and i.kind == "stuck"]
+    assert summary.stuck == len(stuck) == 1
+    x = stuck[0].data["pose"][0]
+    assert x == pytest.approx(3.0 - sc.robot.radius - sc.robot.stop_distance, abs=1e-9)
+
+
+def test_changes_happen_at_their_times() -> None:
+    sc = load_scenario(SCENARIOS["exp1-sim-central-changes"])
+    items = list(simulate(sc))
+    starts = [i.stamp_ns for i in items if isinstance(i, Event) and i.kind == "trial_start"]
+    updates = [i for i in items if isinstance(i, WorldUpdate)]
+    assert updates[0].stamp_ns == 0 and set(updates[0].added) == {o.id for o in sc.obstacles}
+    change = sc.trials[1].changes[0]
+    assert updates[1].stamp_ns == starts[1] + round(change.at * 1e9)
+    assert set(updates[1].removed) == set(change.remove)
+    assert updates[1].added == {o.id: o.rect for o in change.add}
+    # steps before the change see the old world, steps after see the new one
+    stamps = [i.stamp_ns for i in items if isinstance(i, Step)]
+    assert any(starts[1] <= s < updates[1].stamp_ns for s in stamps)
+
+
+def test_same_seed_same_records_and_other_seed_other_noise() -> None:
+    sc = load_scenario(SCENARIOS["smoke"])
+
+    def laser(seed):
+        return np.array([i.laser.ranges_m for i in simulate(sc, seed) if isinstance(i, Step)])
+
+    a, b, c = laser(5), laser(5), laser(6)
+    assert np.array_equal(a, b)
+    finite = np.isfinite(a) & np.isfinite(c)
+    assert not np.array_equal(a[finite], c[finite])
+
+
+def test_goal_mode_trial_is_refused_with_its_name() -> None:
+    from pafart_tools import ScenarioError
+
+    sc = load_scenario(SCENARIOS["smoke"])
+    trial = dataclasses.replace(sc.trials[1], waypoints=None)
+    with pytest.raises(ScenarioError, match=r"trials\[1\].*navigator"):
+        list(simulate(dataclasses.replace(sc, trials=(sc.trials[0], trial))))
