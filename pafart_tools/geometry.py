@@ -10,7 +10,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["cast_rays", "disc_clearance", "ray_box_distance", "ray_exit_distance"]
+__all__ = [
+    "Scaling",
+    "cast_rays",
+    "disc_clearance",
+    "largest_inner_subrect",
+    "laser_triangle",
+    "ray_box_distance",
+    "ray_exit_distance",
+    "rect_inside_triangle",
+    "rect_slice",
+    "triangle_contains",
+]
 
 
 def _slab(origin: np.ndarray, direction: np.ndarray, lo: np.ndarray, hi: np.ndarray):
@@ -139,3 +150,150 @@ def disc_clearance(position, heading: float, radius: float, boxes: np.ndarray, b
             float(_ray_circle(p, d, corners, r).min()),
         )
     return best
+
+
+# ---- the laser's perceptual range A and the slice Γ (Section V) ------------------------------
+
+
+class Scaling:
+    """World metres <-> FART space [0, 1]^2: one scale for both axes, so sizes keep their meaning.
+
+    The unit square covers the world bounds grown by ``margin`` on every side, centred.
+    """
+
+    def __init__(self, bounds, margin: float = 0.5) -> None:
+        x0, y0, x1, y1 = (float(v) for v in bounds)
+        span = max(x1 - x0, y1 - y0) + 2 * margin
+        self.bounds = (x0, y0, x1, y1)
+        self.margin = float(margin)
+        self.scale = 1.0 / span
+        self.origin = np.array([(x0 + x1 - span) / 2, (y0 + y1 - span) / 2])
+
+    def to_unit(self, points: np.ndarray) -> np.ndarray:
+        return (np.asarray(points, dtype=np.float64) - self.origin) * self.scale
+
+    def to_world(self, points: np.ndarray) -> np.ndarray:
+        return np.asarray(points, dtype=np.float64) / self.scale + self.origin
+
+    def rects_to_world(self, rects: np.ndarray) -> np.ndarray:
+        """(N, 2, 2) FART rectangles (lower, upper corners) -> (N, 4) world x0, y0, x1, y1."""
+        rects = np.asarray(rects, dtype=np.float64)
+        return self.to_world(rects.reshape(-1, 2)).reshape(-1, 4)
+
+    def rect_to_unit(self, rect) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.clip(self.to_unit(np.asarray(rect[:2])), 0.0, 1.0)
+        hi = np.clip(self.to_unit(np.asarray(rect[2:])), 0.0, 1.0)
+        return lo, np.maximum(hi, lo)
+
+    def size_to_unit(self, metres: float) -> float:
+        return metres * self.scale
+
+
+def laser_triangle(origin, heading: float, angle_lo: float, angle_hi: float,
+                   max_range: float) -> np.ndarray:
+    """A: (3, 2) vertices — the sensor, and the extreme beams' points at maximum range."""
+    ox, oy = float(origin[0]), float(origin[1])
+    return np.array([
+        [ox, oy],
+        [ox + max_range * np.cos(heading + angle_lo), oy + max_range * np.sin(heading + angle_lo)],
+        [ox + max_range * np.cos(heading + angle_hi), oy + max_range * np.sin(heading + angle_hi)],
+    ])
+
+
+_EDGE_EPS = 1e-12
+
+
+@njit(cache=True)
+def triangle_contains(tri, px, py):
+    """Point in the closed triangle (either orientation), with a 1e-12 m tolerance."""
+    sign = 0.0
+    for k in range(3):
+        ax, ay = tri[k, 0], tri[k, 1]
+        bx, by = tri[(k + 1) % 3, 0], tri[(k + 1) % 3, 1]
+        cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+        length = np.hypot(bx - ax, by - ay)
+        d = cross / length if length > 0 else 0.0
+        if abs(d) <= _EDGE_EPS:
+            continue
+        if sign == 0.0:
+            sign = d
+        elif sign * d < 0:
+            return False
+    return True
+
+
+@njit(cache=True)
+def rect_inside_triangle(tri, x0, y0, x1, y1):
+    """A is convex, so a rectangle lies in A when its four corners do."""
+    return (triangle_contains(tri, x0, y0) and triangle_contains(tri, x1, y0)
+            and triangle_contains(tri, x1, y1) and triangle_contains(tri, x0, y1))
+
+
+@njit(cache=True)
+def _line_interval(tri, c, axis):
+    """Interval of the other coordinate where the line (axis coordinate = c) meets A."""
+    lo, hi = np.inf, -np.inf
+    other = 1 - axis
+    for k in range(3):
+        a0, a1 = tri[k, axis], tri[k, other]
+        b0, b1 = tri[(k + 1) % 3, axis], tri[(k + 1) % 3, other]
+        if (a0 - c) * (b0 - c) > 0:
+            continue
+        if a0 == b0:
+            lo, hi = min(lo, a1, b1), max(hi, a1, b1)
+        else:
+            v = a1 + (c - a0) * (b1 - a1) / (b0 - a0)
+            lo, hi = min(lo, v), max(hi, v)
+    return lo, hi
+
+
+@njit(cache=True)
+def largest_inner_subrect(tri, x0, y0, x1, y1):
+    """P0: the biggest sub-rectangle of the FAR inside A cut by lines parallel to one side.
+
+    Returns (px0, py0, px1, py1, axis): axis 0 when P0 keeps the FAR's full height and cuts it
+    in x, 1 when it keeps the full width and cuts in y, −1 when no such P0 exists. A full-height
+    strip lies in the convex A exactly when its top and bottom edges do, so each candidate is an
+    intersection of two line-triangle intervals with the FAR's own extent.
+    """
+    best = (0.0, 0.0, 0.0, 0.0, -1)
+    best_score = (-1.0, -1.0)
+    for axis in range(2):
+        if axis == 0:
+            lo_a, hi_a = _line_interval(tri, y0, 1)
+            lo_b, hi_b = _line_interval(tri, y1, 1)
+            lo, hi = max(lo_a, lo_b, x0), min(hi_a, hi_b, x1)
+            other = y1 - y0
+        else:
+            lo_a, hi_a = _line_interval(tri, x0, 0)
+            lo_b, hi_b = _line_interval(tri, x1, 0)
+            lo, hi = max(lo_a, lo_b, y0), min(hi_a, hi_b, y1)
+            other = x1 - x0
+        if lo > hi:
+            continue
+        score = ((hi - lo) * other, hi - lo)
+        if score[0] > best_score[0] or (score[0] == best_score[0] and score[1] > best_score[1]):
+            best_score = score
+            best = (lo, y0, hi, y1, 0) if axis == 0 else (x0, lo, x1, hi, 1)
+    return best
+
+
+@njit(cache=True)
+def rect_slice(ox, oy, heading, x0, y0, x1, y1):
+    """Γ: the smallest circular slice about the sensor holding the rectangle.
+
+    Returns (angle_lo, angle_hi, radius): beam angles relative to ``heading`` and the farthest
+    corner's distance. The sensor is taken to lie outside the rectangle and within ±π/2 of it.
+    """
+    lo, hi, radius = np.inf, -np.inf, 0.0
+    c, s = np.cos(heading), np.sin(heading)
+    for k in range(4):
+        dx = (x0 if k == 0 or k == 3 else x1) - ox
+        dy = (y0 if k < 2 else y1) - oy
+        r = np.hypot(dx, dy)
+        radius = max(radius, r)
+        if r == 0.0:
+            continue
+        a = np.arctan2(-s * dx + c * dy, c * dx + s * dy)
+        lo, hi = min(lo, a), max(hi, a)
+    return lo, hi, radius

@@ -5,8 +5,9 @@ come closer than ``stop_distance`` to an obstacle ahead (the robot detects, it d
 Sensors are sampled every ``dt``, at the same stamp as the true and odometry poses, and are cast
 exactly against the world present at that stamp.
 
-Odometry integrates each straight step with noise proportional to the distance travelled
-(``trans_noise`` m and ``rot_noise`` rad of standard deviation per metre); turns on the spot are
+Odometry integrates each straight step with random-walk noise: after d metres of straight travel
+the translation and heading errors have standard deviations ``trans_noise``·√d m and
+``rot_noise``·√d rad (the scenario's "per m travelled" values at d = 1 m). Turns on the spot are
 exact. Encoders are reset to the true start pose at every trial start.
 """
 
@@ -282,9 +283,10 @@ class _Simulation:
         robot.y += s * math.sin(robot.theta)
         robot.travelled += s
         ds = s
-        if spec.trans_noise > 0:
-            ds += self.odom_rng.normal(0.0, spec.trans_noise * s)
+        if spec.trans_noise > 0:  # a random walk: std trans_noise after 1 m
+            ds += self.odom_rng.normal(0.0, spec.trans_noise * math.sqrt(s))
         if spec.rot_noise > 0:
-            robot.otheta = _wrap(robot.otheta + self.odom_rng.normal(0.0, spec.rot_noise * s))
+            robot.otheta = _wrap(robot.otheta
+                                 + self.odom_rng.normal(0.0, spec.rot_noise * math.sqrt(s)))
         robot.ox += ds * math.cos(robot.otheta)
         robot.oy += ds * math.sin(robot.otheta)

@@ -1,0 +1,367 @@
+"""`MapLearner`: one scan in, map events out — the same object online (simulator) and offline.
+
+Models behind one interface:
+
+* ``pafartna``: PAFARTNA learning of laser and IR points (Section II) with the removal perception
+  of Section V (CP, shrinking CDU, CDC split);
+* ``fartna``: the same learner with removal perception off (the 1999 method);
+* ``grid``: log-odds occupancy grid with ray-trace clearing, OctoMap's defaults.
+
+FARs carry stable ids (``far_ids``): the PAFARTNA category index changes when eq. (6) moves the
+last category into a pruned slot, the id does not.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, fields, replace
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .errors import ConfigError
+from .fart import PAFARTNA
+from .geometry import Scaling
+from .perception import (
+    PRUNE,
+    SPLIT,
+    PerceptionParams,
+    removal_decisions,
+    scan_points,
+    sector_beams,
+    sensor_pose,
+)
+from .types import Pose2D, Step
+
+__all__ = ["MODELS", "LearnerParams", "MapEvent", "MapLearner", "parse_settings"]
+
+MODELS = ("pafartna", "fartna", "grid")
+
+
+@dataclass(frozen=True)
+class LearnerParams:
+    """Every learner parameter; ``pafart replay --set name=value`` sets any of them."""
+
+    max_far_size: float = 0.6  # m: bound on width + height of a FAR, gives the vigilance
+    rho: float = -1.0  # vigilance; < 0 means derived from max_far_size
+    alpha: float = 0.001
+    margin: float = 0.5  # m around the world bounds that FART space covers
+    use_ir: bool = True
+    preserve_order: bool = False  # prune with eq. (8) instead of (6)-(7)
+    min_range: float = 0.0
+    filter_isolated: bool = True
+    filter_distance: float = 0.10
+    removal_margin: float = 0.05
+    min_cut: float = 0.02
+    sector_deg: float = 30.0
+    grid_resolution: float = 0.05
+    grid_hit: float = 0.7
+    grid_miss: float = 0.4
+    grid_clamp_min: float = 0.12
+    grid_clamp_max: float = 0.97
+    grid_threshold: float = 0.5
+    grid_clear_no_return: bool = False
+
+    def __post_init__(self) -> None:
+        checks = {
+            "max_far_size": self.max_far_size > 0, "alpha": self.alpha > 0,
+            "margin": self.margin >= 0, "min_range": self.min_range >= 0,
+            "filter_distance": self.filter_distance > 0, "removal_margin": self.removal_margin >= 0,
+            "min_cut": self.min_cut >= 0, "sector_deg": 0 < self.sector_deg <= 180,
+            "grid_resolution": self.grid_resolution > 0,
+            "rho": self.rho < 0 or 0 <= self.rho <= 1,
+        }
+        for name in ("grid_hit", "grid_miss", "grid_clamp_min", "grid_clamp_max",
+                     "grid_threshold"):
+            checks[name] = 0 < getattr(self, name) < 1
+        for name, ok in checks.items():
+            if not ok:
+                raise ConfigError(f"parameter {name} = {getattr(self, name)!r} is out of range")
+
+    @property
+    def perception(self) -> PerceptionParams:
+        return PerceptionParams(self.min_range, self.filter_isolated, self.filter_distance,
+                                self.removal_margin, self.min_cut, self.sector_deg)
+
+
+def parse_settings(settings: Iterable[str], base: LearnerParams | None = None) -> LearnerParams:
+    """Apply ``name=value`` strings; unknown names are refused with the list of valid ones."""
+    known = {f.name: f for f in fields(LearnerParams)}
+    changes: dict[str, Any] = {}
+    for item in settings:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep:
+            raise ConfigError(f"--set {item!r}: expected name=value")
+        if name not in known:
+            raise ConfigError(f"--set {name}: unknown parameter; valid: {', '.join(known)}")
+        kind = type(getattr(LearnerParams(), name))
+        try:
+            if kind is bool:
+                if text.strip().lower() not in ("true", "false", "1", "0", "yes", "no"):
+                    raise ValueError
+                changes[name] = text.strip().lower() in ("true", "1", "yes")
+            else:
+                changes[name] = kind(text)
+        except ValueError:
+            raise ConfigError(f"--set {name}={text}: not a valid {kind.__name__}") from None
+    return replace(base or LearnerParams(), **changes)
+
+
+class MapEvent(NamedTuple):
+    """created | grown | shrunk | split | pruned, with the FAR's stable id and world box."""
+
+    kind: str
+    far_id: int
+    rect: tuple[float, float, float, float]
+
+
+class MapLearner:
+    """Learn a map of occupied space from a stream of ``Step``s."""
+
+    def __init__(self, model: str, bounds, params: LearnerParams | None = None, *,
+                 laser_mount: Pose2D = Pose2D(0.0, 0.0, 0.0),  # noqa: B008 - immutable
+                 ir_mount: Pose2D = Pose2D(0.0, 0.0, 0.0)) -> None:  # noqa: B008
+        if model not in MODELS:
+            raise ConfigError(f"unknown model {model!r}; choose one of {', '.join(MODELS)}")
+        self.model = model
+        self.params = params or LearnerParams()
+        self.bounds = tuple(float(v) for v in bounds)
+        self.laser_mount = laser_mount
+        self.ir_mount = ir_mount
+        self.scaling = Scaling(self.bounds, self.params.margin)
+        self.points_learned = 0
+        self.points_dropped = 0
+        self.scans = 0
+        if model == "grid":
+            self._grid = _Grid(self.scaling, self.params)
+        else:
+            self.net = PAFARTNA(dim=2, rho=self.vigilance, alpha=self.params.alpha)
+            self.far_ids: list[int] = []
+            self._next_id = 0
+
+    @property
+    def vigilance(self) -> float:
+        """rho from (5): |R| <= (1 − rho)·M, with max_far_size metres = |R| in FART units."""
+        if self.params.rho >= 0:
+            return self.params.rho
+        return max(0.0, 1.0 - self.scaling.size_to_unit(self.params.max_far_size) / 2)
+
+    @property
+    def n_categories(self) -> int:
+        return self._grid.n_occupied() if self.model == "grid" else self.net.n_categories
+
+    def rects(self) -> np.ndarray:
+        """(N, 4) world boxes of the occupied region: FARs, or merged occupied grid cells."""
+        if self.model == "grid":
+            return self._grid.rects()
+        return self.scaling.rects_to_world(self.net.rectangles())
+
+    def model_bytes(self) -> int:
+        """Memory the map needs: 4 float64 per FAR, or one float32 log-odds per grid cell."""
+        if self.model == "grid":
+            return self._grid.logodds.size * 4
+        return self.net.n_categories * 4 * 8
+
+    # ---- learning ----------------------------------------------------------------------------
+
+    def update(self, step: Step, pose: Pose2D) -> list[MapEvent]:
+        """One step: perceive removals with the laser, then learn the laser and IR points."""
+        self.scans += 1
+        events: list[MapEvent] = []
+        laser = sensor_pose(pose, self.laser_mount)
+        if self.model == "grid":
+            if step.laser is not None:
+                self._grid.insert(step.laser, laser)
+            if step.ir is not None and self.params.use_ir:
+                self._grid.insert(step.ir, sensor_pose(pose, self.ir_mount))
+            return events
+        if self.model == "pafartna" and step.laser is not None:
+            events += self._perceive_removals(step, laser)
+        points = self._points(step, pose, laser)
+        if len(points):
+            events += self._learn(points)
+        return events
+
+    def update_many(self, steps: Iterable[Step], poses: Iterable[Pose2D]) -> list[MapEvent]:
+        """Several steps; the same map as ``update`` one by one (FARTNA learns them in one go)."""
+        steps, poses = list(steps), list(poses)
+        if self.model != "fartna":
+            return [e for s, p in zip(steps, poses, strict=True) for e in self.update(s, p)]
+        self.scans += len(steps)
+        chunks = [self._points(s, p, sensor_pose(p, self.laser_mount))
+                  for s, p in zip(steps, poses, strict=True)]
+        chunks = [c for c in chunks if len(c)]
+        return self._learn(np.concatenate(chunks)) if chunks else []
+
+    def _points(self, step: Step, pose: Pose2D, laser: Pose2D) -> np.ndarray:
+        perception = self.params.perception
+        parts = []
+        if step.laser is not None:
+            parts.append(scan_points(step.laser, laser, perception))
+        if step.ir is not None and self.params.use_ir:
+            parts.append(scan_points(step.ir, sensor_pose(pose, self.ir_mount), perception))
+        world = np.concatenate(parts) if len(parts) > 1 else parts[0] if parts else \
+            np.empty((0, 2))
+        unit = self.scaling.to_unit(world)
+        inside = np.all((unit >= 0.0) & (unit <= 1.0), axis=1)
+        self.points_dropped += int(len(unit) - inside.sum())
+        return unit[inside]
+
+    def _learn(self, unit_points: np.ndarray) -> list[MapEvent]:
+        net = self.net
+        n_before = net.n_categories
+        before = net.weights.copy()
+        net.learn_many(unit_points)
+        self.points_learned += len(unit_points)
+        touched = np.flatnonzero((net.weights[:n_before] != before).any(axis=1))
+        events = []
+        rects = None
+        for j in range(n_before, net.n_categories):
+            self.far_ids.append(self._next_id)
+            self._next_id += 1
+            rects = self.rects() if rects is None else rects
+            events.append(MapEvent("created", self.far_ids[j], tuple(rects[j])))
+        if len(touched):
+            rects = self.rects() if rects is None else rects
+            events += [MapEvent("grown", self.far_ids[j], tuple(rects[j])) for j in touched]
+        return events
+
+    def _perceive_removals(self, step: Step, laser: Pose2D) -> list[MapEvent]:
+        scan = step.laser
+        events: list[MapEvent] = []
+        perception = self.params.perception
+        for k0, k1 in sector_beams(len(scan.ranges_m), scan.angle_increment,
+                                   perception.sector_deg):
+            if self.net.n_categories == 0:
+                break
+            decisions = removal_decisions(self.rects(), scan, laser, perception, k0, k1)
+            # Highest index first, so that eq. (6) only ever moves categories already decided.
+            for d in sorted(decisions, key=lambda d: -d.index):
+                far_id = self.far_ids[d.index]
+                rect = tuple(self.rects()[d.index])
+                if d.action == PRUNE:
+                    self._prune(d.index)
+                    events.append(MapEvent("pruned", far_id, rect))
+                    continue
+                lo, hi = self.scaling.rect_to_unit(d.keep)
+                self.net.direct_update(d.index, lo, hi)
+                events.append(MapEvent("shrunk", far_id, tuple(d.keep)))
+                if d.action == SPLIT:
+                    lo, hi = self.scaling.rect_to_unit(d.new)
+                    self.net.direct_create(lo, hi)
+                    self.far_ids.append(self._next_id)
+                    events.append(MapEvent("split", self._next_id, tuple(d.new)))
+                    self._next_id += 1
+        return events
+
+    def _prune(self, j: int) -> None:
+        self.net.prune(j, preserve_order=self.params.preserve_order)
+        if self.params.preserve_order:
+            del self.far_ids[j]
+        else:
+            self.far_ids[j] = self.far_ids[-1]
+            self.far_ids.pop()
+
+
+# ---- occupancy grid baseline -----------------------------------------------------------------
+
+
+def _logit(p: float) -> float:
+    return math.log(p / (1.0 - p))
+
+
+class _Grid:
+    """OctoMap-style log-odds grid: per scan, every cell a beam crosses gets one miss and every
+    end cell one hit (a hit wins over a miss in the same scan), clamped."""
+
+    def __init__(self, scaling: Scaling, params: LearnerParams) -> None:
+        p = params
+        self.res = p.grid_resolution
+        x0, y0, x1, y1 = scaling.bounds
+        self.x0, self.y0 = x0 - p.margin, y0 - p.margin
+        self.nx = math.ceil((x1 - x0 + 2 * p.margin) / self.res)
+        self.ny = math.ceil((y1 - y0 + 2 * p.margin) / self.res)
+        self.logodds = np.zeros((self.nx, self.ny), dtype=np.float32)
+        self.touched = np.zeros((self.nx, self.ny), dtype=np.int64)
+        self.scan_id = 0
+        self.l_hit, self.l_miss = _logit(p.grid_hit), _logit(p.grid_miss)
+        self.l_min, self.l_max = _logit(p.grid_clamp_min), _logit(p.grid_clamp_max)
+        self.l_occ = _logit(p.grid_threshold)
+        self.clear_no_return = p.grid_clear_no_return
+
+    def insert(self, scan, sensor: Pose2D) -> None:
+        self.scan_id += 2
+        _grid_insert(self.logodds, self.touched, self.scan_id, self.x0, self.y0, self.res,
+                     sensor.x, sensor.y, sensor.theta + scan.angles_rad, scan.ranges_m,
+                     scan.range_max, self.clear_no_return, self.l_hit, self.l_miss,
+                     self.l_min, self.l_max)
+
+    def occupied(self) -> np.ndarray:
+        return self.logodds > self.l_occ
+
+    def n_occupied(self) -> int:
+        return int(self.occupied().sum())
+
+    def rects(self) -> np.ndarray:
+        """Occupied cells merged into runs along x, one box per run (same union)."""
+        occ = self.occupied()
+        out = []
+        for j in np.flatnonzero(occ.any(axis=0)):
+            col = np.concatenate([[False], occ[:, j], [False]]).astype(np.int8)
+            change = np.flatnonzero(np.diff(col))
+            for a, b in zip(change[::2], change[1::2], strict=True):
+                out.append((self.x0 + a * self.res, self.y0 + j * self.res,
+                            self.x0 + b * self.res, self.y0 + (j + 1) * self.res))
+        return np.array(out, dtype=np.float64).reshape(-1, 4)
+
+
+@njit(cache=True)
+def _grid_insert(logodds, touched, scan_id, x0, y0, res, sx, sy, angles, ranges, range_max,
+                 clear_no_return, l_hit, l_miss, l_min, l_max):
+    nx, ny = logodds.shape
+    hit_mark, free_mark = scan_id, scan_id - 1
+    cells = []
+    for k in range(len(angles)):
+        r = ranges[k]
+        hit = np.isfinite(r) and r <= range_max
+        if not hit and not clear_no_return:
+            continue
+        length = r if hit else range_max
+        dx, dy = np.cos(angles[k]), np.sin(angles[k])
+        ex, ey = sx + length * dx, sy + length * dy
+        cx, cy = int(np.floor((sx - x0) / res)), int(np.floor((sy - y0) / res))
+        tx, ty = int(np.floor((ex - x0) / res)), int(np.floor((ey - y0) / res))
+        step_x = 1 if dx > 0 else -1
+        step_y = 1 if dy > 0 else -1
+        t_max_x = (x0 + (cx + (1 if dx > 0 else 0)) * res - sx) / dx if dx != 0 else np.inf
+        t_max_y = (y0 + (cy + (1 if dy > 0 else 0)) * res - sy) / dy if dy != 0 else np.inf
+        t_dx = res / abs(dx) if dx != 0 else np.inf
+        t_dy = res / abs(dy) if dy != 0 else np.inf
+        for _ in range(nx + ny + 2):  # Amanatides-Woo traversal up to the end cell
+            if cx == tx and cy == ty:
+                break
+            if 0 <= cx < nx and 0 <= cy < ny and touched[cx, cy] < free_mark:
+                touched[cx, cy] = free_mark
+                cells.append((cx, cy))
+            if t_max_x < t_max_y:
+                cx += step_x
+                t_max_x += t_dx
+            else:
+                cy += step_y
+                t_max_y += t_dy
+        if 0 <= tx < nx and 0 <= ty < ny:
+            if hit:
+                if touched[tx, ty] < free_mark:
+                    cells.append((tx, ty))
+                touched[tx, ty] = hit_mark
+            elif touched[tx, ty] < free_mark:
+                touched[tx, ty] = free_mark
+                cells.append((tx, ty))
+    for i, j in cells:
+        if touched[i, j] == hit_mark:
+            logodds[i, j] = min(l_max, logodds[i, j] + l_hit)
+        else:
+            logodds[i, j] = max(l_min, logodds[i, j] + l_miss)
