@@ -26,14 +26,17 @@ def cli() -> None:
     \b
     record   scenario.toml -> log.mcap   (built-in simulator)
     info     describe a log
+    replay   log.mcap -> results bundle (map learning + metrics)
     """
 
 
 def _register() -> None:
     from .record import info_command, record_command
+    from .replay import replay_command
 
     cli.add_command(record_command)
     cli.add_command(info_command)
+    cli.add_command(replay_command)
 
 
 _register()

@@ -52,9 +52,10 @@ class LearnerParams:
     preserve_order: bool = False  # prune with eq. (8) instead of (6)-(7)
     min_range: float = 0.0
     filter_isolated: bool = True
+    filter_median: bool = True
     filter_distance: float = 0.10
     removal_margin: float = 0.05
-    min_cut: float = 0.02
+    min_cut: float = 0.01
     sector_deg: float = 30.0
     grid_resolution: float = 0.05
     grid_hit: float = 0.7
@@ -82,8 +83,9 @@ class LearnerParams:
 
     @property
     def perception(self) -> PerceptionParams:
-        return PerceptionParams(self.min_range, self.filter_isolated, self.filter_distance,
-                                self.removal_margin, self.min_cut, self.sector_deg)
+        return PerceptionParams(self.min_range, self.filter_isolated, self.filter_median,
+                                self.filter_distance, self.removal_margin, self.min_cut,
+                                self.sector_deg)
 
 
 def parse_settings(settings: Iterable[str], base: LearnerParams | None = None) -> LearnerParams:

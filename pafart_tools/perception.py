@@ -3,8 +3,10 @@
 Two jobs, both per scan:
 
 * ``scan_points``: range readings → world points of occupied space, with the paper's "sensor
-  data filtering" (an isolated return, with no angular neighbour closer than
-  ``filter_distance``, is rejected as noise; sparse scans such as an IR ring pass unfiltered).
+  data filtering": ranges on a surface are median-filtered over three beams, and an isolated
+  return, with no angular neighbour's point closer than ``filter_distance`` (or than the
+  spacing of a surface seen at 10° incidence, whichever is larger), is rejected as noise
+  (sparse scans such as an IR ring pass unfiltered).
 * ``removal_decisions``: which FARs the laser now shows to be free, by the complete FAR analysis
   (the FAR lies in the perceptual range A and no laser point falls in its slice Γ → prune, CP)
   and the partial analysis (only P0, the largest sub-rectangle inside A, is free → shrink with
@@ -16,6 +18,8 @@ Choices the paper leaves open, kept as parameters (``PerceptionParams``):
   triangle A with the beams inside it.
 * Γ's radius is the FAR's farthest corner plus ``removal_margin``, so that the noisy returns of
   the object the FAR stands for still fall inside Γ.
+* P0 is analysed only when at least ``min_cut`` wide, and a remainder thinner than ``min_cut``
+  is dropped with P0 (if nothing remains, the FAR is pruned).
 * A beam counts for Γ when its footprint (± half the beam spacing) overlaps Γ's angles; a FAR
   that no beam reaches keeps its evidence (nothing was seen, nothing is removed).
 * A nearer return in Γ keeps the FAR (it may be occluded: no contrary evidence); a no-return beam
@@ -53,15 +57,17 @@ KEEP, PRUNE, SHRINK, SPLIT = 0, 1, 2, 3
 # Isolated-return filtering needs angular neighbours: scans sparser than 2° per beam (an IR ring)
 # pass unfiltered.
 _DENSE = math.radians(2.0)
+_GRAZING = 1.0 / math.sin(math.radians(10.0))
 
 
 @dataclass(frozen=True)
 class PerceptionParams:
     min_range: float = 0.0
     filter_isolated: bool = True
+    filter_median: bool = True
     filter_distance: float = 0.10
     removal_margin: float = 0.05
-    min_cut: float = 0.02
+    min_cut: float = 0.01
     sector_deg: float = 30.0
 
 
@@ -86,20 +92,40 @@ def scan_points(scan: Scan, sensor: Pose2D, params: PerceptionParams,
                 max_range: float | None = None) -> np.ndarray:
     """(n, 2) world points of the scan's valid returns (finite, within [min_range, max_range])."""
     ranges = scan.ranges_m
+    dense = len(ranges) > 2 and abs(scan.angle_increment) <= _DENSE
+    if params.filter_median and dense:
+        ranges = median3(ranges, params.filter_distance)
     limit = scan.range_max if max_range is None else min(max_range, scan.range_max)
     valid = np.isfinite(ranges) & (ranges >= max(params.min_range, scan.range_min)) & \
         (ranges <= limit)
     angles = sensor.theta + scan.angles_rad
     xs = sensor.x + np.where(valid, ranges, 0.0) * np.cos(angles)
     ys = sensor.y + np.where(valid, ranges, 0.0) * np.sin(angles)
-    if params.filter_isolated and len(ranges) > 1 and abs(scan.angle_increment) <= _DENSE:
+    if params.filter_isolated and dense:
         near = np.zeros(len(ranges), dtype=bool)
-        gap = np.hypot(np.diff(xs), np.diff(ys)) <= params.filter_distance
+        # Neighbours on one surface lie r·Δθ/sin(incidence) apart: allow down to ~10° incidence.
+        reach = np.maximum(params.filter_distance,
+                           _GRAZING * np.where(valid, ranges, 0.0) * abs(scan.angle_increment))
+        gap = np.hypot(np.diff(xs), np.diff(ys)) <= np.maximum(reach[1:], reach[:-1])
         both = valid[1:] & valid[:-1] & gap
         near[1:] |= both
         near[:-1] |= both
         valid &= near
     return np.stack([xs[valid], ys[valid]], axis=1)
+
+
+def median3(ranges: np.ndarray, jump: float) -> np.ndarray:
+    """Each range replaced by the median of itself and its two neighbours, where all three are
+    returns within ``jump`` of each other (a surface); edges and no-returns stay as they are."""
+    r = np.asarray(ranges, dtype=np.float64)
+    out = r.copy()
+    a, b, c = r[:-2], r[1:-1], r[2:]
+    with np.errstate(invalid="ignore"):
+        spread = np.maximum(np.maximum(a, b), c) - np.minimum(np.minimum(a, b), c)
+    ok = np.isfinite(a) & np.isfinite(b) & np.isfinite(c) & (spread <= jump)
+    mid = np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
+    out[1:-1] = np.where(ok, mid, b)
+    return out
 
 
 def sector_beams(n_beams: int, angle_increment: float, sector_deg: float) -> list[tuple[int, int]]:
@@ -152,8 +178,12 @@ def _analyse(rects, tri, ox, oy, heading, angles, ranges, k0, k1, half_step, mar
             continue
         lo, hi = (x0, x1) if axis == 0 else (y0, y1)
         clo, chi = (px0, px1) if axis == 0 else (py0, py1)
-        has_low, has_high = clo > lo, chi < hi
+        if clo <= lo and chi >= hi:
+            continue
+        # Remainders thinner than min_cut are dropped: a sliver outside A is not worth a FAR.
+        has_low, has_high = clo - lo >= min_cut, hi - chi >= min_cut
         if not (has_low or has_high):
+            actions[j] = 1
             continue
         n = 0
         for keep, a, b in ((has_low, lo, clo), (has_high, chi, hi)):

@@ -23,12 +23,14 @@ __all__ = [
     "decode_laser_scan",
     "decode_odometry_pose",
     "decode_pose_stamped",
+    "box_triangles",
     "encode_laser_scan",
     "encode_laser_scans",
     "encode_motion",
     "encode_odometry",
     "encode_pose_stamped",
     "encode_tf",
+    "encode_triangle_marker",
     "msgdef",
     "serialize",
     "typestore",
@@ -222,6 +224,77 @@ def encode_motion(stamps_ns: np.ndarray, truth: np.ndarray, odom: np.ndarray
         truth_msgs.append(b"".join((_HEADER, t, map_frame, truth_pad,
                                     pack_pose(tx, ty, 0.0, 0.0, 0.0, tz, tw))))
     return odom_msgs, tf_msgs, truth_msgs
+
+
+# ---- visualization_msgs/msg/MarkerArray ------------------------------------------------------
+
+
+class _Cdr:
+    """A little CDR writer with alignment, for the nested marker message."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+
+    def align(self, n: int) -> None:
+        self.buf += b"\x00" * (-len(self.buf) % n)
+
+    def pack(self, fmt: str, *values, align: int = 4) -> None:
+        self.align(align)
+        self.buf += struct.pack("<" + fmt, *values)
+
+    def string(self, text: str) -> None:
+        raw = text.encode() + b"\x00"
+        self.pack("I", len(raw))
+        self.buf += raw
+
+    def header(self, stamp_ns: int, frame_id: str) -> None:
+        self.pack("iI", *divmod(stamp_ns, 1_000_000_000))
+        self.string(frame_id)
+
+
+def encode_triangle_marker(stamp_ns: int, frame_id: str, ns: str, marker_id: int,
+                           triangles: np.ndarray, rgba: tuple[float, float, float, float],
+                           text: str = "") -> bytes:
+    """A MarkerArray of one TRIANGLE_LIST marker; ``triangles`` is (3k, 3) vertices in metres.
+
+    One marker per snapshot keeps a map of thousands of boxes cheap to write and to draw.
+    """
+    w = _Cdr()
+    w.pack("I", 1)  # markers
+    w.header(stamp_ns, frame_id)
+    w.string(ns)
+    w.pack("iii", marker_id, 11, 0)  # TRIANGLE_LIST, ADD
+    w.pack("7d", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, align=8)  # pose
+    w.pack("3d", 1.0, 1.0, 1.0, align=8)  # scale
+    w.pack("4f", *rgba)
+    w.pack("iI", 0, 0)  # lifetime: forever
+    w.pack("B", 0, align=1)  # frame_locked
+    pts = np.ascontiguousarray(triangles, dtype="<f8").reshape(-1, 3)
+    w.pack("I", len(pts))
+    if len(pts):
+        w.align(8)
+        w.buf += pts.tobytes()
+    w.pack("I", 0)  # colors
+    w.string("")  # texture_resource
+    w.header(stamp_ns, frame_id)  # texture (sensor_msgs/CompressedImage)
+    w.string("")
+    w.pack("I", 0)
+    w.pack("I", 0)  # uv_coordinates
+    w.string(text)
+    w.string("")  # mesh_resource
+    w.string("")  # mesh_file.filename
+    w.pack("I", 0)  # mesh_file.data
+    w.pack("B", 0, align=1)  # mesh_use_embedded_materials
+    return _HEADER + bytes(w.buf)
+
+
+def box_triangles(rects: np.ndarray, z: float = 0.0) -> np.ndarray:
+    """Two triangles per box (x0, y0, x1, y1): (6·N, 3) vertices."""
+    r = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
+    x0, y0, x1, y1 = r[:, 0], r[:, 1], r[:, 2], r[:, 3]
+    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y0), (x1, y1), (x0, y1)]
+    xy = np.stack([np.stack(c, -1) for c in corners], 1).reshape(-1, 2)
+    return np.column_stack([xy, np.full(len(xy), z)])
 
 
 # ---- schemas and cold types -----------------------------------------------------------------

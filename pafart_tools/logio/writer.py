@@ -102,10 +102,10 @@ class LogWriter:
 
     # ---- records ---------------------------------------------------------------------------
 
-    def _register(self, topic: str) -> int:
+    def _register(self, topic: str, typename: str | None = None) -> int:
         if self._writer is None:
             raise LogError(f"{self.path}: write before open()")
-        typename = c.TOPIC_TYPES[topic]
+        typename = typename or c.TOPIC_TYPES[topic]
         schema = self._writer.register_schema(typename, "ros2msg",
                                               codecs.msgdef(typename).encode())
         channel = self._writer.register_channel(topic, "cdr", schema)
@@ -120,6 +120,12 @@ class LogWriter:
         sequence = self._sequence[channel]
         self._sequence[channel] = sequence + 1
         self._writer.add_message(channel, stamp_ns, data, stamp_ns, sequence)
+
+    def write_raw(self, topic: str, typename: str, stamp_ns: int, data: bytes) -> None:
+        """A CDR message of any type on any topic (e.g. a bundle's /map/fars)."""
+        if topic not in self._channels:
+            self._register(topic, typename)
+        self.write(topic, stamp_ns, data)
 
     def write_static_tf(self, stamp_ns: int = 0) -> None:
         self.write(c.TF_STATIC, stamp_ns, codecs.encode_tf(stamp_ns,

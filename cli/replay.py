@@ -1,0 +1,62 @@
+"""`pafart replay`."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import click
+
+from pafart_tools.mapping import MODELS, parse_settings
+from pafart_tools.replay import replay
+
+_SHOWN = ["n_categories", "false_occupied_area", "false_occupied_area_raw", "phantom_fars",
+          "preservation", "rejection", "map_f1", "beam_contradiction", "hit_coverage",
+          "pruned", "shrunk", "split", "model_bytes", "us_per_point", "us_per_scan",
+          "realtime_factor"]
+
+
+def format_value(value: float) -> str:
+    if isinstance(value, float) and math.isnan(value):
+        return "-"
+    if isinstance(value, int) or float(value).is_integer() and abs(value) >= 1:
+        return f"{int(value)}"
+    return f"{value:.4g}"
+
+
+@click.command("replay")
+@click.argument("log", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True,
+              help="Bundle directory to write (replaced atomically).")
+@click.option("--model", type=click.Choice(MODELS), default="pafartna", show_default=True,
+              help="pafartna (with removal perception), fartna (without) or grid (OctoMap-like).")
+@click.option("--set", "settings", multiple=True, metavar="NAME=VALUE",
+              help="Set a learner parameter, e.g. --set max_far_size=0.4 (repeatable).")
+@click.option("--pose", type=click.Choice(["odom", "truth"]), default="odom", show_default=True,
+              help="Robot pose to map with: the odometry or the simulator's true pose.")
+@click.option("--every", type=float, default=1.0, show_default=True,
+              help="Metric cadence in seconds of log time (also at trial ends and changes).")
+def replay_command(log: Path, output: Path, model: str, settings: tuple[str, ...], pose: str,
+                   every: float) -> None:
+    """Replay LOG through a map learner and write a results bundle.
+
+    The bundle holds info.json, summary.json (one number per metric), timeseries.csv,
+    trials.csv and map.mcap. Parameters: see `pafart_tools.mapping.LearnerParams`.
+    """
+    params = parse_settings(settings)
+    with click.progressbar(length=1000, label=f"replaying {log.name} ({model})",
+                           file=click.get_text_stream("stderr")) as bar:
+        state = [0]
+
+        def progress(fraction: float) -> None:
+            done = int(fraction * 1000)
+            bar.update(done - state[0])
+            state[0] = done
+
+        result = replay(log, output, model=model, params=params, pose=pose, every=every,
+                        progress=progress)
+    click.echo(f"Wrote {result.path}")
+    width = max(len(k) for k in _SHOWN)
+    for key in _SHOWN:
+        if key in result.summary:
+            click.echo(f"  {key:<{width}}  {format_value(result.summary[key])}")

@@ -1,0 +1,153 @@
+"""Results bundles: a directory per replay, in the spirit of evo's result files.
+
+    info.json        tool version, git commit when known, log sha256, every parameter, model
+    summary.json     one number per metric
+    timeseries.csv   the same metrics over log time
+    trials.csv       one row per trial
+    map.mcap         the map's evolution: /map/fars MarkerArray snapshots
+
+A bundle is built under a temporary name beside its target and renamed into place whole.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import PafartError
+
+__all__ = ["BUNDLE_FILES", "TIMING_KEYS", "Bundle", "BundleError", "BundleBuilder",
+           "read_bundle"]
+
+BUNDLE_FILES = ("info.json", "summary.json", "timeseries.csv", "trials.csv", "map.mcap")
+# Measured, not computed: they differ between two replays of the same log.
+TIMING_KEYS = ("us_per_point", "us_per_scan", "replay_seconds", "realtime_factor",
+               "peak_rss_mb")
+
+
+class BundleError(PafartError):
+    """A bundle is missing, incomplete or malformed."""
+
+
+@dataclass
+class Bundle:
+    path: Path
+    info: dict[str, Any]
+    summary: dict[str, float]
+    timeseries: list[dict[str, Any]]
+    trials: list[dict[str, Any]]
+
+    @property
+    def label(self) -> str:
+        return f"{self.info.get('model', '?')}:{self.info.get('log_name', self.path.name)}"
+
+
+class BundleBuilder:
+    """Write a bundle atomically: files go into a hidden sibling directory until ``commit``."""
+
+    def __init__(self, target: str | Path) -> None:
+        self.target = Path(target)
+        parent = self.target.parent if str(self.target.parent) else Path(".")
+        if self.target.exists() and not self.target.is_dir():
+            raise BundleError(f"{self.target}: exists and is not a bundle directory")
+        try:
+            self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", suffix=".partial",
+                                             dir=parent))
+        except OSError as exc:
+            raise BundleError(f"{self.target}: cannot write here: {exc.strerror or exc}") \
+                from None
+
+    def file(self, name: str) -> Path:
+        return self.tmp / name
+
+    def write_json(self, name: str, data: dict) -> None:
+        self.file(name).write_text(json.dumps(_clean(data), indent=2, sort_keys=True) + "\n")
+
+    def write_csv(self, name: str, rows: list[dict[str, Any]], columns: list[str]) -> None:
+        with open(self.file(name), "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
+            writer.writeheader()
+            for row in rows:
+                writer.writerow({k: _cell(row.get(k)) for k in columns})
+
+    def commit(self) -> Path:
+        if self.target.exists():
+            old = self.target.with_name(f".{self.target.name}.old")
+            shutil.rmtree(old, ignore_errors=True)
+            self.target.rename(old)
+            self.tmp.rename(self.target)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            self.tmp.rename(self.target)
+        return self.target
+
+    def abort(self) -> None:
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def _cell(value: Any) -> Any:
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    return "" if value is None else value
+
+
+def _clean(value: Any) -> Any:
+    """JSON without NaN: NaN and inf become null."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if hasattr(value, "item"):  # numpy scalars
+        return _clean(value.item())
+    return value
+
+
+def _parse(text: str) -> Any:
+    if text == "":
+        return float("nan")
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return {"True": True, "False": False}.get(text, text)
+
+
+def _read_csv(path: Path) -> list[dict[str, Any]]:
+    with open(path, newline="") as f:
+        return [{k: _parse(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def read_bundle(path: str | Path) -> Bundle:
+    """Read and validate a bundle directory."""
+    path = Path(path)
+    if not path.is_dir():
+        raise BundleError(f"{path}: not a bundle directory")
+    missing = [n for n in BUNDLE_FILES[:4] if not (path / n).is_file()]
+    if missing:
+        raise BundleError(f"{path}: not a complete bundle (missing {', '.join(missing)})")
+    try:
+        info = json.loads((path / "info.json").read_text())
+        summary = json.loads((path / "summary.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise BundleError(f"{path}: malformed bundle JSON ({exc})") from None
+    if not isinstance(summary, dict) or not isinstance(info, dict):
+        raise BundleError(f"{path}: summary.json and info.json must be JSON objects")
+    bad = [k for k, v in summary.items() if v is not None and not isinstance(v, int | float)]
+    if bad:
+        raise BundleError(f"{path}: summary.json values must be numbers ({', '.join(bad)})")
+    summary = {k: float("nan") if v is None else v for k, v in summary.items()}
+    try:
+        timeseries = _read_csv(path / "timeseries.csv")
+        trials = _read_csv(path / "trials.csv")
+    except (OSError, csv.Error, UnicodeDecodeError) as exc:
+        raise BundleError(f"{path}: malformed bundle CSV ({exc})") from None
+    return Bundle(path, info, summary, timeseries, trials)

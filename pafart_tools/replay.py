@@ -1,0 +1,292 @@
+"""`replay`: a log through a MapLearner, with metrics against ground truth, into a bundle.
+
+    from pafart_tools.replay import replay
+    result = replay("exp2.mcap", "exp2-pafartna", model="pafartna")
+    result.summary["false_occupied_area"]
+
+The log is streamed (bounded memory for any length). Metrics are evaluated every ``every``
+seconds of log time, at each world change (after it) and at each trial end.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import resource
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .bundle import BundleBuilder
+from .errors import ConfigError, LogError
+from .logio import LogWriter, open_log
+from .logio import codecs as cdr
+from .mapping import MODELS, LearnerParams, MapLearner
+from .metrics import GroundTruth, beam_metrics, map_metrics
+from .perception import sensor_pose
+from .types import Event, Pose2D, Step, WorldUpdate
+
+__all__ = ["TIMESERIES_COLUMNS", "TRIAL_COLUMNS", "ReplayResult", "replay"]
+
+METRIC_COLUMNS = ["n_categories", "false_occupied_area", "false_occupied_area_raw",
+                  "phantom_fars", "preservation", "rejection", "map_f1", "beam_contradiction",
+                  "hit_coverage"]
+TIMESERIES_COLUMNS = ["t", "trial", "event", *METRIC_COLUMNS, "scans", "points"]
+TRIAL_COLUMNS = ["trial", "t_start", "t_end", "path_length", "stuck_count", "success",
+                 *METRIC_COLUMNS]
+
+
+@dataclass
+class ReplayResult:
+    path: Path
+    summary: dict[str, float]
+    timeseries: list[dict[str, Any]]
+    trials: list[dict[str, Any]]
+    info: dict[str, Any]
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _git_commit() -> str | None:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             cwd=Path(__file__).parent, timeout=5, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
+
+
+class _MapRecorder:
+    """map.mcap: the whole map as one TRIANGLE_LIST marker on /map/fars at every evaluation."""
+
+    def __init__(self, path: Path) -> None:
+        self.writer = LogWriter(path, {"source": "replay"}).open()
+
+    def snapshot(self, stamp_ns: int, rects: np.ndarray) -> None:
+        self.writer.write_raw("/map/fars", "visualization_msgs/msg/MarkerArray", stamp_ns,
+                              cdr.encode_triangle_marker(stamp_ns, "map", "fars", 0,
+                                                         cdr.box_triangles(rects, 0.01),
+                                                         (0.85, 0.2, 0.2, 0.6)))
+
+    def close(self) -> None:
+        self.writer.close()
+
+    def abort(self) -> None:
+        self.writer.abort()
+
+
+def replay(
+    log_path: str | Path,
+    output: str | Path,
+    model: str = "pafartna",
+    params: LearnerParams | None = None,
+    pose: str = "odom",
+    every: float = 1.0,
+    gap: float | None = None,
+    tol: float = 0.05,
+    progress: Callable[[float], None] | None = None,
+) -> ReplayResult:
+    """Replay ``log_path`` with ``model`` and write the results bundle ``output``.
+
+    ``pose``: "odom" (what the robot believed) or "truth" (the simulator's true pose).
+    ``gap``: the security border gap of ``false_occupied_area`` (default: the robot radius).
+    ``progress(fraction)`` is called as log time advances.
+    """
+    if model not in MODELS:
+        raise ConfigError(f"unknown model {model!r}; choose one of {', '.join(MODELS)}")
+    if pose not in ("odom", "truth"):
+        raise ConfigError(f"--pose must be odom or truth, got {pose!r}")
+    if not every > 0:
+        raise ConfigError(f"--every must be > 0 seconds, got {every}")
+    params = params or LearnerParams()
+    log_path = Path(log_path)
+    with open_log(log_path) as log:
+        meta = log.metadata
+        bounds = meta.get("world_bounds")
+        if not (isinstance(bounds, list) and len(bounds) == 4):
+            raise LogError(f"{log_path}: the log's metadata has no world_bounds")
+        counts = {t.topic: t.count for t in log.topics()}
+        if counts and not counts.get("/scan"):
+            raise LogError(f"{log_path}: no laser scans (/scan has no messages)")
+        laser_cfg = meta.get("laser") or {}
+        mount = Pose2D(*laser_cfg.get("mount", (0.0, 0.0, 0.0)))
+        learner = MapLearner(model, bounds, params, laser_mount=mount)
+        gap = float(meta.get("robot_radius", 0.25)) if gap is None else float(gap)
+        start_ns, end_ns = log.time_range_ns()
+        builder = BundleBuilder(output)
+        recorder = None
+        try:
+            recorder = _MapRecorder(builder.file("map.mcap"))
+            run = _Run(learner, GroundTruth(tuple(bounds), tol), gap, pose, every, recorder,
+                       log_path)
+            wall = time.perf_counter()
+            span = max(end_ns - start_ns, 1)
+            for record in log.records():
+                run.feed(record)
+                if progress is not None and isinstance(record, Step) and run.scans % 50 == 0:
+                    progress(min(1.0, (record.stamp_ns - start_ns) / span))
+            run.finish()
+            wall = time.perf_counter() - wall
+            if run.scans == 0:
+                raise LogError(f"{log_path}: no laser scans to replay")
+            info = {
+                "tool": "pafart-tools", "tool_version": __version__, "git_commit": _git_commit(),
+                "log": str(log_path), "log_name": log_path.stem, "log_sha256": _sha256(log_path),
+                "scenario_name": meta.get("scenario_name"), "source": meta.get("source"),
+                "model": model, "pose": pose, "every": every, "gap": gap, "tol": tol,
+                "vigilance": None if model == "grid" else learner.vigilance,
+                "params": asdict(params), "world_bounds": bounds,
+                "python": sys.version.split()[0],
+            }
+            summary = run.summary(wall, (end_ns - start_ns) / 1e9)
+            recorder.close()
+            builder.write_json("info.json", info)
+            builder.write_json("summary.json", summary)
+            builder.write_csv("timeseries.csv", run.rows, TIMESERIES_COLUMNS)
+            builder.write_csv("trials.csv", run.trial_rows(), TRIAL_COLUMNS)
+            path = builder.commit()
+        except BaseException:
+            if recorder is not None:
+                recorder.abort()
+            builder.abort()
+            raise
+    if progress is not None:
+        progress(1.0)
+    return ReplayResult(path, summary, run.rows, run.trial_rows(), info)
+
+
+class _Run:
+    """The replay loop's state: learner, truth, evaluation cadence, trials."""
+
+    def __init__(self, learner: MapLearner, truth: GroundTruth, gap: float, pose: str,
+                 every: float, recorder: _MapRecorder, log_path: Path) -> None:
+        self.learner, self.truth, self.gap, self.pose = learner, truth, gap, pose
+        self.every_ns = round(every * 1e9)
+        self.recorder = recorder
+        self.log_path = log_path
+        self.rows: list[dict[str, Any]] = []
+        self.trials: dict[int, dict[str, Any]] = {}
+        self.trial = -1
+        self.next_eval: int | None = None
+        self.scans = 0
+        self.map_seconds = 0.0
+        self.events: dict[str, int] = {}
+        self.last_step: Step | None = None
+        self.has_truth = False
+        self.stamp = 0
+
+    def feed(self, record: Step | WorldUpdate | Event) -> None:
+        if isinstance(record, WorldUpdate):
+            self.has_truth = True
+            self.truth.apply(record)
+            if self.scans:
+                self.evaluate(record.stamp_ns, "world_change")
+        elif isinstance(record, Event):
+            if record.kind == "trial_start":
+                self.trial = int(record.data.get("trial", self.trial + 1))
+                self.trials[self.trial] = {"trial": self.trial, "t_start": record.stamp_ns / 1e9}
+            elif record.kind == "trial_end":
+                self.trials.setdefault(self.trial, {"trial": self.trial}).update(
+                    {k: record.data.get(k) for k in ("t_end", "path_length", "stuck_count",
+                                                     "success")})
+                row = self.evaluate(record.stamp_ns, "trial_end")
+                self.trials[self.trial].update({k: row[k] for k in METRIC_COLUMNS})
+        else:
+            self.step(record)
+
+    def step(self, step: Step) -> None:
+        if step.laser is None:
+            return
+        if np.isnan(step.laser.ranges_m).any() or (step.ir is not None
+                                                    and np.isnan(step.ir.ranges_m).any()):
+            raise LogError(f"{self.log_path}: scan at t = {step.stamp_ns / 1e9:.3f} s has NaN "
+                           "ranges")
+        robot = step.odom if self.pose == "odom" else step.truth
+        if robot is None:
+            other = "truth" if self.pose == "odom" else "odom"
+            raise LogError(f"{self.log_path}: the log has no {self.pose} pose at t = "
+                           f"{step.stamp_ns / 1e9:.3f} s; try --pose {other}")
+        start = time.perf_counter()
+        for event in self.learner.update(step, robot):
+            self.events[event.kind] = self.events.get(event.kind, 0) + 1
+        self.map_seconds += time.perf_counter() - start
+        self.scans += 1
+        self.last_step = step
+        self.stamp = step.stamp_ns
+        if step.truth is not None:
+            self.truth.observe(step.laser, sensor_pose(step.truth, self.learner.laser_mount))
+        if self.next_eval is None:
+            self.next_eval = step.stamp_ns + self.every_ns
+        elif step.stamp_ns >= self.next_eval:
+            self.evaluate(step.stamp_ns, "cadence")
+            while self.next_eval <= step.stamp_ns:
+                self.next_eval += self.every_ns
+
+    def evaluate(self, stamp_ns: int, event: str) -> dict[str, Any]:
+        rects = self.learner.rects()
+        row: dict[str, Any] = {"t": stamp_ns / 1e9, "trial": self.trial, "event": event,
+                               "n_categories": self.learner.n_categories,
+                               "scans": self.scans, "points": self.learner.points_learned}
+        if self.has_truth:
+            row.update(map_metrics(rects, self.truth, self.gap))
+        else:
+            row.update(dict.fromkeys(("false_occupied_area", "false_occupied_area_raw",
+                                      "phantom_fars", "preservation", "rejection", "map_f1"),
+                                     float("nan")))
+        step = self.last_step
+        if step is not None:
+            robot = step.truth if step.truth is not None and self.has_truth else \
+                (step.odom if self.pose == "odom" else step.truth)
+            row.update(beam_metrics(rects, step.laser, sensor_pose(robot,
+                                                                   self.learner.laser_mount),
+                                    self.truth.tol))
+        self.recorder.snapshot(stamp_ns, rects)
+        self.rows.append(row)
+        return row
+
+    def finish(self) -> None:
+        if self.scans and (not self.rows or self.rows[-1]["t"] * 1e9 < self.stamp):
+            self.evaluate(self.stamp, "end")
+        elif self.rows:
+            self.rows[-1]["event"] = self.rows[-1]["event"] or "end"
+
+    def trial_rows(self) -> list[dict[str, Any]]:
+        return [self.trials[k] for k in sorted(self.trials)]
+
+    def summary(self, wall_seconds: float, log_seconds: float) -> dict[str, float]:
+        last = self.rows[-1]
+        learner = self.learner
+        x0, y0, x1, y1 = learner.bounds
+        grid_bytes = math.ceil((x1 - x0) / 0.05) * math.ceil((y1 - y0) / 0.05) * 4
+        points = max(learner.points_learned, 1)
+        summary: dict[str, float] = {k: last[k] for k in METRIC_COLUMNS}
+        summary.update({
+            "scans": self.scans,
+            "points": learner.points_learned,
+            "points_dropped": learner.points_dropped,
+            "model_bytes": learner.model_bytes(),
+            "grid_bytes_same_area": grid_bytes,
+            "created": self.events.get("created", 0),
+            "pruned": self.events.get("pruned", 0),
+            "shrunk": self.events.get("shrunk", 0),
+            "split": self.events.get("split", 0),
+            "us_per_point": self.map_seconds / points * 1e6,
+            "us_per_scan": self.map_seconds / max(self.scans, 1) * 1e6,
+            "replay_seconds": wall_seconds,
+            "realtime_factor": log_seconds / wall_seconds if wall_seconds > 0 else float("nan"),
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        })
+        return summary
