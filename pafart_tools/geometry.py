@@ -189,15 +189,16 @@ class Scaling:
         return metres * self.scale
 
 
-def laser_triangle(origin, heading: float, angle_lo: float, angle_hi: float,
-                   max_range: float) -> np.ndarray:
+@njit(cache=True)
+def laser_triangle(ox, oy, heading, angle_lo, angle_hi, max_range):
     """A: (3, 2) vertices — the sensor, and the extreme beams' points at maximum range."""
-    ox, oy = float(origin[0]), float(origin[1])
-    return np.array([
-        [ox, oy],
-        [ox + max_range * np.cos(heading + angle_lo), oy + max_range * np.sin(heading + angle_lo)],
-        [ox + max_range * np.cos(heading + angle_hi), oy + max_range * np.sin(heading + angle_hi)],
-    ])
+    tri = np.empty((3, 2))
+    tri[0, 0], tri[0, 1] = ox, oy
+    tri[1, 0] = ox + max_range * np.cos(heading + angle_lo)
+    tri[1, 1] = oy + max_range * np.sin(heading + angle_lo)
+    tri[2, 0] = ox + max_range * np.cos(heading + angle_hi)
+    tri[2, 1] = oy + max_range * np.sin(heading + angle_hi)
+    return tri
 
 
 _EDGE_EPS = 1e-12

@@ -30,7 +30,6 @@ from .perception import (
     PerceptionParams,
     removal_decisions,
     scan_points,
-    sector_beams,
     sensor_pose,
 )
 from .types import Pose2D, Step
@@ -143,6 +142,7 @@ class MapLearner:
             self.net = PAFARTNA(dim=2, rho=self.vigilance, alpha=self.params.alpha)
             self.far_ids: list[int] = []
             self._next_id = 0
+            self._rects: np.ndarray | None = None
 
     @property
     def vigilance(self) -> float:
@@ -159,7 +159,9 @@ class MapLearner:
         """(N, 4) world boxes of the occupied region: FARs, or merged occupied grid cells."""
         if self.model == "grid":
             return self._grid.rects()
-        return self.scaling.rects_to_world(self.net.rectangles())
+        if self._rects is None:
+            self._rects = self.scaling.rects_to_world(self.net.rectangles())
+        return self._rects
 
     def model_bytes(self) -> int:
         """Memory the map needs: 4 float64 per FAR, or one float32 log-odds per grid cell."""
@@ -219,6 +221,8 @@ class MapLearner:
         net.learn_many(unit_points)
         self.points_learned += len(unit_points)
         touched = np.flatnonzero((net.weights[:n_before] != before).any(axis=1))
+        if len(touched) or net.n_categories > n_before:
+            self._rects = None
         events = []
         rects = None
         for j in range(n_before, net.n_categories):
@@ -232,34 +236,33 @@ class MapLearner:
         return events
 
     def _perceive_removals(self, step: Step, laser: Pose2D) -> list[MapEvent]:
-        scan = step.laser
+        if self.net.n_categories == 0:
+            return []
+        rects = self.rects()
+        decisions = removal_decisions(rects, step.laser, laser, self.params.perception)
         events: list[MapEvent] = []
-        perception = self.params.perception
-        for k0, k1 in sector_beams(len(scan.ranges_m), scan.angle_increment,
-                                   perception.sector_deg):
-            if self.net.n_categories == 0:
-                break
-            decisions = removal_decisions(self.rects(), scan, laser, perception, k0, k1)
-            # Highest index first, so that eq. (6) only ever moves categories already decided.
-            for d in sorted(decisions, key=lambda d: -d.index):
-                far_id = self.far_ids[d.index]
-                rect = tuple(self.rects()[d.index])
-                if d.action == PRUNE:
-                    self._prune(d.index)
-                    events.append(MapEvent("pruned", far_id, rect))
-                    continue
-                lo, hi = self.scaling.rect_to_unit(d.keep)
-                self.net.direct_update(d.index, lo, hi)
-                events.append(MapEvent("shrunk", far_id, tuple(d.keep)))
-                if d.action == SPLIT:
-                    lo, hi = self.scaling.rect_to_unit(d.new)
-                    self.net.direct_create(lo, hi)
-                    self.far_ids.append(self._next_id)
-                    events.append(MapEvent("split", self._next_id, tuple(d.new)))
-                    self._next_id += 1
+        # Highest index first, so that eq. (6) only ever moves categories already decided.
+        for d in sorted(decisions, key=lambda d: -d.index):
+            far_id = self.far_ids[d.index]
+            if d.action == PRUNE:
+                self._prune(d.index)
+                events.append(MapEvent("pruned", far_id, tuple(rects[d.index])))
+                continue
+            lo, hi = self.scaling.rect_to_unit(d.keep)
+            self.net.direct_update(d.index, lo, hi)
+            events.append(MapEvent("shrunk", far_id, tuple(d.keep)))
+            if d.action == SPLIT:
+                lo, hi = self.scaling.rect_to_unit(d.new)
+                self.net.direct_create(lo, hi)
+                self.far_ids.append(self._next_id)
+                events.append(MapEvent("split", self._next_id, tuple(d.new)))
+                self._next_id += 1
+        if decisions:
+            self._rects = None
         return events
 
     def _prune(self, j: int) -> None:
+        self._rects = None
         self.net.prune(j, preserve_order=self.params.preserve_order)
         if self.params.preserve_order:
             del self.far_ids[j]

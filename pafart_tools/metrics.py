@@ -1,13 +1,12 @@
 """Map-quality metrics (``shared/design/ARCHITECTURE.md``, "Metrics"), computed exactly.
 
 F is the model's occupied region (FAR boxes or occupied cells), O the true obstacles with the
-world's boundary walls. Areas are exact polygon areas (shapely); distances are exact
-point/box and box/box distances.
+world's boundary walls. Areas are exact areas of unions of boxes, computed by a sweep in numba
+(shapely gives the same numbers, 1000 times slower: it is the tests' reference); distances
+are exact point/box and box/box distances.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -23,6 +22,7 @@ __all__ = [
     "map_metrics",
     "phantom_count",
     "point_box_distances",
+    "points_near_boxes",
 ]
 
 GROUND_TRUTH_METRICS = ("false_occupied_area", "false_occupied_area_raw", "phantom_fars",
@@ -49,6 +49,72 @@ def point_box_distances(points, boxes):
     return out
 
 
+@njit(cache=True)
+def points_near_boxes(points, boxes, tol):
+    """For each point, whether some box lies within ``tol`` of it (exact distance test).
+
+    Boxes grown by ``tol`` are filed in a uniform grid over the points' extent, so each point
+    tests only the boxes filed in its own cell: linear in points + boxes, not their product.
+    """
+    n, m = points.shape[0], boxes.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    if n == 0 or m == 0:
+        return out
+    x0, y0 = points[:, 0].min(), points[:, 1].min()
+    x1, y1 = points[:, 0].max(), points[:, 1].max()
+    side = max(4 * tol, 0.25, max(x1 - x0, y1 - y0) / 256)
+    nx, ny = int((x1 - x0) / side) + 1, int((y1 - y0) / side) + 1
+    counts = np.zeros(nx * ny + 1, dtype=np.int64)
+    for stage in range(2):
+        if stage == 1:
+            for c in range(1, nx * ny + 1):
+                counts[c] += counts[c - 1]
+            filed = np.empty(counts[nx * ny], dtype=np.int64)
+            fill = counts[:-1].copy()
+        for k in range(m):
+            i0 = max(int((boxes[k, 0] - tol - x0) / side), 0)
+            i1 = min(int((boxes[k, 2] + tol - x0) / side), nx - 1)
+            j0 = max(int((boxes[k, 1] - tol - y0) / side), 0)
+            j1 = min(int((boxes[k, 3] + tol - y0) / side), ny - 1)
+            for i in range(i0, i1 + 1):
+                for j in range(j0, j1 + 1):
+                    if stage == 0:
+                        counts[i * ny + j + 1] += 1
+                    else:
+                        filed[fill[i * ny + j]] = k
+                        fill[i * ny + j] += 1
+    for p in range(n):
+        px, py = points[p, 0], points[p, 1]
+        c = int((px - x0) / side) * ny + int((py - y0) / side)
+        for q in range(counts[c], counts[c + 1]):
+            k = filed[q]
+            dx = max(boxes[k, 0] - px, 0.0, px - boxes[k, 2])
+            dy = max(boxes[k, 1] - py, 0.0, py - boxes[k, 3])
+            if dx * dx + dy * dy <= tol * tol:
+                out[p] = True
+                break
+    return out
+
+
+@njit(cache=True)
+def _classify(points, boxes, bounds, tol):
+    """Index of the surface each point lies on: 0 the walls, k + 1 box k, −1 none within tol."""
+    out = np.full(points.shape[0], -1, dtype=np.int64)
+    for p in range(points.shape[0]):
+        px, py = points[p, 0], points[p, 1]
+        best = max(min(px - bounds[0], py - bounds[1], bounds[2] - px, bounds[3] - py), 0.0)
+        label = 0
+        for k in range(boxes.shape[0]):
+            dx = max(boxes[k, 0] - px, 0.0, px - boxes[k, 2])
+            dy = max(boxes[k, 1] - py, 0.0, py - boxes[k, 3])
+            d = np.sqrt(dx * dx + dy * dy)
+            if d < best:
+                best, label = d, k + 1
+        if best <= tol:
+            out[p] = label
+    return out
+
+
 def _wall_distance(points: np.ndarray, bounds) -> np.ndarray:
     """Distance from points inside the bounds to the boundary walls."""
     x0, y0, x1, y1 = bounds
@@ -56,12 +122,55 @@ def _wall_distance(points: np.ndarray, bounds) -> np.ndarray:
                                          x1 - points[:, 0], y1 - points[:, 1]]), 0.0)
 
 
-def _union(boxes: np.ndarray):
-    import shapely
+@njit(cache=True)
+def _covered_minus_area(cover, minus, clip):
+    """area((∪cover ∩ clip) \\ ∪minus), exactly, by a sweep over the boxes' own coordinates.
 
-    if len(boxes) == 0:
-        return shapely.Polygon()
-    return shapely.union_all(shapely.box(boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]))
+    The plane is cut at every box edge into cells on which each union is constant; each box
+    paints its cells through a 2-D difference array. No sampling: the result equals the
+    polygon area up to floating-point rounding (``tests/test_metrics.py`` checks it against
+    shapely).
+    """
+    nc, nm = cover.shape[0], minus.shape[0]
+    xs = np.empty(2 * (nc + nm) + 2)
+    ys = np.empty(2 * (nc + nm) + 2)
+    n = 0
+    for boxes, count in ((cover, nc), (minus, nm)):
+        for k in range(count):
+            xs[n] = min(max(boxes[k, 0], clip[0]), clip[2])
+            ys[n] = min(max(boxes[k, 1], clip[1]), clip[3])
+            xs[n + 1] = min(max(boxes[k, 2], clip[0]), clip[2])
+            ys[n + 1] = min(max(boxes[k, 3], clip[1]), clip[3])
+            n += 2
+    xs[n], xs[n + 1], ys[n], ys[n + 1] = clip[0], clip[2], clip[1], clip[3]
+    xs = np.unique(xs[: n + 2])
+    ys = np.unique(ys[: n + 2])
+    grid_c = np.zeros((len(xs), len(ys)), dtype=np.int32)
+    grid_m = np.zeros((len(xs), len(ys)), dtype=np.int32)
+    for boxes, count, grid in ((cover, nc, grid_c), (minus, nm, grid_m)):
+        for k in range(count):
+            i0 = np.searchsorted(xs, min(max(boxes[k, 0], clip[0]), clip[2]))
+            i1 = np.searchsorted(xs, min(max(boxes[k, 2], clip[0]), clip[2]))
+            j0 = np.searchsorted(ys, min(max(boxes[k, 1], clip[1]), clip[3]))
+            j1 = np.searchsorted(ys, min(max(boxes[k, 3], clip[1]), clip[3]))
+            if i0 < i1 and j0 < j1:
+                grid[i0, j0] += 1
+                grid[i1, j0] -= 1
+                grid[i0, j1] -= 1
+                grid[i1, j1] += 1
+    area = 0.0
+    for grid in (grid_c, grid_m):
+        for i in range(len(xs)):
+            for j in range(1, len(ys)):
+                grid[i, j] += grid[i, j - 1]
+        for i in range(1, len(xs)):
+            for j in range(len(ys)):
+                grid[i, j] += grid[i - 1, j]
+    for i in range(len(xs) - 1):
+        for j in range(len(ys) - 1):
+            if grid_c[i, j] > 0 and grid_m[i, j] == 0:
+                area += (xs[i + 1] - xs[i]) * (ys[j + 1] - ys[j])
+    return area
 
 
 def false_occupied_area(fars: np.ndarray, obstacles: np.ndarray, bounds, gap: float) -> float:
@@ -69,20 +178,15 @@ def false_occupied_area(fars: np.ndarray, obstacles: np.ndarray, bounds, gap: fl
 
     The boundary walls are part of O, so O ⊕ g holds the band of width g inside the bounds.
     """
-    import shapely
-
-    x0, y0, x1, y1 = bounds
+    x0, y0, x1, y1 = (float(v) for v in bounds)
     fars = np.asarray(fars, dtype=np.float64).reshape(-1, 4)
-    if len(fars) == 0:
+    if len(fars) == 0 or 2 * gap >= min(x1 - x0, y1 - y0):
         return 0.0
-    world = shapely.box(x0, y0, x1, y1)
-    free = shapely.box(x0 + gap, y0 + gap, x1 - gap, y1 - gap) if 2 * gap < min(
-        x1 - x0, y1 - y0) else shapely.Polygon()
-    grown_f = _union(fars + np.array([-gap, -gap, gap, gap]))
+    grow = np.array([-gap, -gap, gap, gap])
     obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 4)
-    grown_o = _union(obstacles + np.array([-gap, -gap, gap, gap]))
-    wrong = grown_f.intersection(world).intersection(free).difference(grown_o)
-    return float(wrong.area)
+    clip = np.array([x0 + gap, y0 + gap, x1 - gap, y1 - gap])
+    return float(_covered_minus_area(np.ascontiguousarray(fars + grow),
+                                     np.ascontiguousarray(obstacles + grow), clip))
 
 
 def phantom_count(fars: np.ndarray, obstacles: np.ndarray, bounds, tol: float) -> int:
@@ -106,20 +210,21 @@ def phantom_count(fars: np.ndarray, obstacles: np.ndarray, bounds, tol: float) -
     return int((~near).sum())
 
 
-@dataclass
 class GroundTruth:
     """The true world over time and the obstacle surface points the laser has observed.
 
-    Observed points are kept per obstacle on a ``quantum`` lattice, so memory is bounded by the
-    obstacles' perimeters, not by the log's length.
+    Observed points are kept per obstacle as unique cells of a ``quantum`` lattice, so memory is
+    bounded by the obstacles' perimeters, not by the log's length.
     """
 
-    bounds: tuple[float, float, float, float]
-    tol: float = 0.05
-    quantum: float = 0.01
-    present: dict[str, tuple] = field(default_factory=dict)
-    removed: dict[str, tuple] = field(default_factory=dict)
-    observed: dict[str, set] = field(default_factory=dict)
+    def __init__(self, bounds, tol: float = 0.05, quantum: float = 0.01) -> None:
+        self.bounds = tuple(float(v) for v in bounds)
+        self.tol, self.quantum = float(tol), float(quantum)
+        self.present: dict[str, tuple] = {}
+        self.removed: dict[str, tuple] = {}
+        self._boxes = np.empty((0, 4))
+        self._observed: dict[str, np.ndarray] = {}
+        self._pending: dict[str, list[np.ndarray]] = {}
 
     def apply(self, update: WorldUpdate) -> None:
         for oid in update.removed:
@@ -128,10 +233,12 @@ class GroundTruth:
         for oid, rect in update.added.items():
             self.present[oid] = tuple(rect)
             self.removed.pop(oid, None)
-            self.observed.pop(oid, None)
+            self._observed.pop(oid, None)
+            self._pending.pop(oid, None)
+        self._boxes = np.array(list(self.present.values()), dtype=np.float64).reshape(-1, 4)
 
     def boxes(self) -> np.ndarray:
-        return np.array(list(self.present.values()), dtype=np.float64).reshape(-1, 4)
+        return self._boxes
 
     def observe(self, scan: Scan, sensor: Pose2D) -> None:
         """File each return (seen from the true sensor pose) under the surface it lies on."""
@@ -141,21 +248,27 @@ class GroundTruth:
             return
         a = sensor.theta + scan.angles_rad[valid]
         pts = np.stack([sensor.x + r[valid] * np.cos(a), sensor.y + r[valid] * np.sin(a)], 1)
-        ids = list(self.present)
-        dist = np.stack([_wall_distance(pts, self.bounds)]
-                        + [point_box_distances(pts, np.array([self.present[i]])) for i in ids])
-        nearest = dist.argmin(axis=0)
-        ok = dist[nearest, np.arange(len(pts))] <= self.tol
-        keys = np.round(pts / self.quantum).astype(np.int64)
-        names = [WALLS, *ids]
-        for k in np.flatnonzero(ok):
-            self.observed.setdefault(names[nearest[k]], set()).add((keys[k, 0], keys[k, 1]))
+        labels = _classify(pts, self._boxes, np.array(self.bounds), self.tol)
+        cells = np.round(pts / self.quantum).astype(np.int64)
+        keys = (cells[:, 0] << 32) + (cells[:, 1] & 0xFFFFFFFF)
+        names = [WALLS, *self.present]
+        for label in np.unique(labels[labels >= 0]):
+            self._pending.setdefault(names[label], []).append(keys[labels == label])
+
+    def _points(self, name: str) -> np.ndarray:
+        pending = self._pending.pop(name, None)
+        if pending:
+            self._observed[name] = np.unique(np.concatenate(
+                [self._observed.get(name, np.empty(0, dtype=np.int64)), *pending]))
+        keys = self._observed.get(name, np.empty(0, dtype=np.int64))
+        cells = np.stack([keys >> 32, (keys & 0xFFFFFFFF).astype(np.int32).astype(np.int64)], 1)
+        return cells.astype(np.float64) * self.quantum
 
     def surface_points(self, which: str) -> np.ndarray:
         """Observed points of obstacles that still exist (with the walls), or of removed ones."""
         names = [WALLS, *self.present] if which == "present" else list(self.removed)
-        keys = [k for n in names for k in self.observed.get(n, ())]
-        return np.array(keys, dtype=np.float64).reshape(-1, 2) * self.quantum
+        parts = [self._points(n) for n in names]
+        return np.concatenate(parts) if parts else np.empty((0, 2))
 
 
 def map_metrics(fars: np.ndarray, truth: GroundTruth, gap: float) -> dict[str, float]:
@@ -164,9 +277,9 @@ def map_metrics(fars: np.ndarray, truth: GroundTruth, gap: float) -> dict[str, f
     obstacles = truth.boxes()
     kept = truth.surface_points("present")
     gone = truth.surface_points("removed")
-    preservation = float((point_box_distances(kept, fars) <= truth.tol).mean()) if len(kept) \
+    preservation = float(points_near_boxes(kept, fars, truth.tol).mean()) if len(kept) \
         else float("nan")
-    rejection = float((point_box_distances(gone, fars) > truth.tol).mean()) if len(gone) \
+    rejection = float((~points_near_boxes(gone, fars, truth.tol)).mean()) if len(gone) \
         else float("nan")
     if np.isnan(rejection):
         f1 = preservation
@@ -202,6 +315,5 @@ def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float) -> di
     usable = free_len > 0
     contradiction = float(crossing[usable].mean()) if usable.any() else float("nan")
     pts = np.ascontiguousarray(origins[hit] + r[hit, None] * d[hit])
-    coverage = float((point_box_distances(pts, fars) <= tol).mean()) if hit.any() \
-        else float("nan")
+    coverage = float(points_near_boxes(pts, fars, tol).mean()) if hit.any() else float("nan")
     return {"beam_contradiction": contradiction, "hit_coverage": coverage}

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -91,43 +92,65 @@ def sensor_pose(robot: Pose2D, mount: Pose2D) -> Pose2D:
 def scan_points(scan: Scan, sensor: Pose2D, params: PerceptionParams,
                 max_range: float | None = None) -> np.ndarray:
     """(n, 2) world points of the scan's valid returns (finite, within [min_range, max_range])."""
-    ranges = scan.ranges_m
-    dense = len(ranges) > 2 and abs(scan.angle_increment) <= _DENSE
-    if params.filter_median and dense:
-        ranges = median3(ranges, params.filter_distance)
     limit = scan.range_max if max_range is None else min(max_range, scan.range_max)
-    valid = np.isfinite(ranges) & (ranges >= max(params.min_range, scan.range_min)) & \
-        (ranges <= limit)
-    angles = sensor.theta + scan.angles_rad
-    xs = sensor.x + np.where(valid, ranges, 0.0) * np.cos(angles)
-    ys = sensor.y + np.where(valid, ranges, 0.0) * np.sin(angles)
-    if params.filter_isolated and dense:
-        near = np.zeros(len(ranges), dtype=bool)
-        # Neighbours on one surface lie r·Δθ/sin(incidence) apart: allow down to ~10° incidence.
-        reach = np.maximum(params.filter_distance,
-                           _GRAZING * np.where(valid, ranges, 0.0) * abs(scan.angle_increment))
-        gap = np.hypot(np.diff(xs), np.diff(ys)) <= np.maximum(reach[1:], reach[:-1])
-        both = valid[1:] & valid[:-1] & gap
-        near[1:] |= both
-        near[:-1] |= both
-        valid &= near
-    return np.stack([xs[valid], ys[valid]], axis=1)
+    dense = len(scan.ranges_m) > 2 and abs(scan.angle_increment) <= _DENSE
+    return _scan_points(np.ascontiguousarray(scan.ranges_m, dtype=np.float64), scan.angle_min,
+                        scan.angle_increment, sensor.x, sensor.y, sensor.theta,
+                        max(params.min_range, scan.range_min), limit,
+                        params.filter_median and dense, params.filter_isolated and dense,
+                        params.filter_distance)
 
 
-def median3(ranges: np.ndarray, jump: float) -> np.ndarray:
-    """Each range replaced by the median of itself and its two neighbours, where all three are
-    returns within ``jump`` of each other (a surface); edges and no-returns stay as they are."""
-    r = np.asarray(ranges, dtype=np.float64)
-    out = r.copy()
-    a, b, c = r[:-2], r[1:-1], r[2:]
-    with np.errstate(invalid="ignore"):
-        spread = np.maximum(np.maximum(a, b), c) - np.minimum(np.minimum(a, b), c)
-    ok = np.isfinite(a) & np.isfinite(b) & np.isfinite(c) & (spread <= jump)
-    mid = np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
-    out[1:-1] = np.where(ok, mid, b)
+@njit(cache=True)
+def _scan_points(ranges, angle_min, increment, sx, sy, stheta, min_range, limit, median,
+                 isolated, filter_distance):
+    n = ranges.shape[0]
+    r = ranges.copy()
+    if median:
+        for k in range(1, n - 1):
+            a, b, c = ranges[k - 1], ranges[k], ranges[k + 1]
+            if np.isfinite(a) and np.isfinite(b) and np.isfinite(c) and \
+                    max(a, b, c) - min(a, b, c) <= filter_distance:
+                r[k] = max(min(a, b), min(max(a, b), c))
+    valid = np.empty(n, dtype=np.bool_)
+    xs, ys = np.empty(n), np.empty(n)
+    for k in range(n):
+        valid[k] = np.isfinite(r[k]) and min_range <= r[k] <= limit
+        angle = stheta + angle_min + increment * k
+        xs[k] = sx + r[k] * np.cos(angle) if valid[k] else sx
+        ys[k] = sy + r[k] * np.sin(angle) if valid[k] else sy
+    keep = valid.copy()
+    if isolated:
+        for k in range(n):
+            if not valid[k]:
+                continue
+            # Neighbours on one surface lie r·Δθ/sin(incidence) apart: allow ~10° incidence.
+            reach = max(filter_distance, _GRAZING * r[k] * abs(increment))
+            near = False
+            for j in (k - 1, k + 1):
+                if 0 <= j < n and valid[j]:
+                    span = max(reach, _GRAZING * r[j] * abs(increment))
+                    if np.hypot(xs[j] - xs[k], ys[j] - ys[k]) <= span:
+                        near = True
+            keep[k] = near
+    count = 0
+    for k in range(n):
+        count += keep[k]
+    out = np.empty((count, 2))
+    i = 0
+    for k in range(n):
+        if keep[k]:
+            out[i, 0], out[i, 1] = xs[k], ys[k]
+            i += 1
     return out
 
 
+@lru_cache(maxsize=64)
+def _sector_array(n_beams: int, angle_increment: float, sector_deg: float) -> np.ndarray:
+    return np.array(sector_beams(n_beams, angle_increment, sector_deg), dtype=np.int64)
+
+
+@lru_cache(maxsize=64)
 def sector_beams(n_beams: int, angle_increment: float, sector_deg: float) -> list[tuple[int, int]]:
     """Split a scan into consecutive beam ranges [k0, k1] of at most ``sector_deg`` each."""
     if n_beams < 2 or angle_increment <= 0:
@@ -140,10 +163,20 @@ def sector_beams(n_beams: int, angle_increment: float, sector_deg: float) -> lis
 
 @njit(cache=True)
 def slice_is_free(ox, oy, heading, x0, y0, x1, y1, angles, ranges, k0, k1, half_step, margin):
-    """True when beams k0..k1 reach the rectangle's slice Γ and none returns inside it."""
-    lo, hi, radius = rect_slice(ox, oy, heading, x0, y0, x1, y1)
+    """True when beams k0..k1 reach the rectangle's slice Γ and none returns inside it.
+
+    Angles are measured from the middle of the sector, so Γ never wraps around ±π.
+    """
+    mid = 0.5 * (angles[k0] + angles[k1])
+    lo, hi, radius = rect_slice(ox, oy, heading + mid, x0, y0, x1, y1)
+    lo, hi = lo + mid, hi + mid
     reached = False
-    for k in range(k0, k1 + 1):
+    first, last = k0, k1
+    if angles[k1] > angles[k0]:  # beams are evenly spaced: jump to those that can reach Γ
+        step = (angles[k1] - angles[k0]) / (k1 - k0)
+        first = max(k0, int(np.floor((lo - half_step - angles[k0]) / step)) + k0 - 1)
+        last = min(k1, int(np.ceil((hi + half_step - angles[k0]) / step)) + k0 + 1)
+    for k in range(first, last + 1):
         if angles[k] + half_step < lo or angles[k] - half_step > hi:
             continue
         reached = True
@@ -153,65 +186,144 @@ def slice_is_free(ox, oy, heading, x0, y0, x1, y1, angles, ranges, k0, k1, half_
 
 
 @njit(cache=True)
-def _analyse(rects, tri, ox, oy, heading, angles, ranges, k0, k1, half_step, margin, min_cut,
-             actions, out):
-    bx0, by0 = tri[:, 0].min(), tri[:, 1].min()
-    bx1, by1 = tri[:, 0].max(), tri[:, 1].max()
+def _analyse(rects, sectors, ox, oy, heading, angles, ranges, max_range, half_step, margin,
+             min_cut, actions, out):
+    """Each FAR takes the first decision a sector makes about it (prune, shrink or split).
+
+    A FAR is tried only in the sectors its angular extent (bounded from its centre and
+    half-diagonal) can reach; the exact tests decide.
+    """
+    actions[:] = 0
+    n_sectors = sectors.shape[0]
+    tris = np.empty((n_sectors, 3, 2))
+    mids = np.empty(n_sectors)
+    halves = np.empty(n_sectors)
+    for s in range(n_sectors):
+        k0, k1 = sectors[s, 0], sectors[s, 1]
+        tris[s] = laser_triangle(ox, oy, heading, angles[k0], angles[k1], max_range)
+        mids[s] = 0.5 * (angles[k0] + angles[k1])
+        halves[s] = 0.5 * abs(angles[k1] - angles[k0]) + half_step
     for j in range(rects.shape[0]):
         x0, y0, x1, y1 = rects[j, 0], rects[j, 1], rects[j, 2], rects[j, 3]
-        actions[j] = 0
-        if x1 < bx0 or x0 > bx1 or y1 < by0 or y0 > by1:
+        cx, cy = 0.5 * (x0 + x1) - ox, 0.5 * (y0 + y1) - oy
+        dist = np.hypot(cx, cy)
+        half_diag = 0.5 * np.hypot(x1 - x0, y1 - y0)
+        if dist - half_diag > max_range:
             continue
-        if rect_inside_triangle(tri, x0, y0, x1, y1):
-            if slice_is_free(ox, oy, heading, x0, y0, x1, y1, angles, ranges, k0, k1,
-                             half_step, margin):
-                actions[j] = 1
+        width = np.pi if dist <= half_diag else np.arcsin(half_diag / dist)
+        centre = np.arctan2(cy, cx) - heading
+        near = np.hypot(max(x0 - ox, 0.0, ox - x1), max(y0 - oy, 0.0, oy - y1))
+        if not _footprint_passes(centre, width, near + margin, angles, ranges, half_step):
             continue
-        px0, py0, px1, py1, axis = largest_inner_subrect(tri, x0, y0, x1, y1)
-        if axis < 0:
-            continue
-        cut = px1 - px0 if axis == 0 else py1 - py0
-        if cut < min_cut:
-            continue
-        if not slice_is_free(ox, oy, heading, px0, py0, px1, py1, angles, ranges, k0, k1,
-                             half_step, margin):
-            continue
-        lo, hi = (x0, x1) if axis == 0 else (y0, y1)
-        clo, chi = (px0, px1) if axis == 0 else (py0, py1)
-        if clo <= lo and chi >= hi:
-            continue
-        # Remainders thinner than min_cut are dropped: a sliver outside A is not worth a FAR.
-        has_low, has_high = clo - lo >= min_cut, hi - chi >= min_cut
-        if not (has_low or has_high):
+        for s in range(n_sectors):
+            off = (centre - mids[s] + np.pi) % (2 * np.pi) - np.pi
+            if abs(off) > halves[s] + width + 1e-9:
+                continue
+            # Necessary for any change: a beam of the FAR's footprint reaches past its near side
+            # (Γ of the FAR or of any P0 in it starts no nearer).
+            k0, k1 = sectors[s, 0], sectors[s, 1]
+            first, last = k0, k1
+            if angles[k1] > angles[k0]:
+                step = (angles[k1] - angles[k0]) / (k1 - k0)
+                base = mids[s] + off - angles[k0]
+                first = max(k0, k0 + int(np.floor((base - width - half_step) / step)) - 1)
+                last = min(k1, k0 + int(np.ceil((base + width + half_step) / step)) + 1)
+            passes = False
+            for k in range(first, last + 1):
+                if ranges[k] > near + margin:
+                    passes = True
+                    break
+            if not passes:
+                continue
+            _analyse_far(j, rects, tris[s], ox, oy, heading, angles, ranges, sectors[s, 0],
+                         sectors[s, 1], half_step, margin, min_cut, actions, out)
+            if actions[j] != 0:
+                break
+
+
+@njit(cache=True)
+def _footprint_passes(centre, width, reach, angles, ranges, half_step):
+    """Whether any beam within ``width`` of the angle ``centre`` returns beyond ``reach``."""
+    n = angles.shape[0]
+    if n < 2:
+        return n == 1 and ranges[0] > reach
+    step = (angles[n - 1] - angles[0]) / (n - 1)
+    if step <= 0:
+        return True
+    full = step * n >= 2 * np.pi - 1e-4  # angles are float32 in the log
+    middle = 0.5 * (angles[0] + angles[n - 1])
+    rel = (centre - middle + np.pi) % (2 * np.pi) - np.pi + middle - angles[0]
+    if full:
+        rel = rel % (2 * np.pi)
+    lo = int(np.floor((rel - width - half_step) / step)) - 1
+    hi = int(np.ceil((rel + width + half_step) / step)) + 1
+    if full:
+        hi = min(hi, lo + n - 1)
+    else:
+        lo, hi = max(lo, 0), min(hi, n - 1)
+    for k in range(lo, hi + 1):
+        if ranges[k % n] > reach:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _analyse_far(j, rects, tri, ox, oy, heading, angles, ranges, k0, k1, half_step, margin,
+                 min_cut, actions, out):
+    x0, y0, x1, y1 = rects[j, 0], rects[j, 1], rects[j, 2], rects[j, 3]
+    if rect_inside_triangle(tri, x0, y0, x1, y1):
+        if slice_is_free(ox, oy, heading, x0, y0, x1, y1, angles, ranges, k0, k1,
+                         half_step, margin):
             actions[j] = 1
-            continue
-        n = 0
-        for keep, a, b in ((has_low, lo, clo), (has_high, chi, hi)):
-            if keep:
-                if axis == 0:
-                    out[j, n, 0], out[j, n, 1], out[j, n, 2], out[j, n, 3] = a, y0, b, y1
-                else:
-                    out[j, n, 0], out[j, n, 1], out[j, n, 2], out[j, n, 3] = x0, a, x1, b
-                n += 1
-        actions[j] = 2 if n == 1 else 3
+        return
+    px0, py0, px1, py1, axis = largest_inner_subrect(tri, x0, y0, x1, y1)
+    if axis < 0:
+        return
+    cut = px1 - px0 if axis == 0 else py1 - py0
+    if cut < min_cut:
+        return
+    if not slice_is_free(ox, oy, heading, px0, py0, px1, py1, angles, ranges, k0, k1,
+                         half_step, margin):
+        return
+    lo, hi = (x0, x1) if axis == 0 else (y0, y1)
+    clo, chi = (px0, px1) if axis == 0 else (py0, py1)
+    if clo <= lo and chi >= hi:
+        return
+    # Remainders thinner than min_cut are dropped: a sliver outside A is not worth a FAR.
+    has_low, has_high = clo - lo >= min_cut, hi - chi >= min_cut
+    if not (has_low or has_high):
+        actions[j] = 1
+        return
+    n = 0
+    for keep, a, b in ((has_low, lo, clo), (has_high, chi, hi)):
+        if keep:
+            if axis == 0:
+                out[j, n, 0], out[j, n, 1], out[j, n, 2], out[j, n, 3] = a, y0, b, y1
+            else:
+                out[j, n, 0], out[j, n, 1], out[j, n, 2], out[j, n, 3] = x0, a, x1, b
+            n += 1
+    actions[j] = 2 if n == 1 else 3
 
 
 def removal_decisions(rects: np.ndarray, scan: Scan, sensor: Pose2D,
-                      params: PerceptionParams, k0: int, k1: int) -> list[RemovalDecision]:
-    """Section V for one sector (beams k0..k1) of a laser scan against world FARs (N, 4)."""
+                      params: PerceptionParams) -> list[RemovalDecision]:
+    """Section V for a laser scan against world FARs (N, 4), every sector in one pass.
+
+    Decisions are made against the FARs as given; a FAR two sectors would change takes the
+    first sector's decision, and the next scan sees the result.
+    """
     rects = np.ascontiguousarray(rects, dtype=np.float64).reshape(-1, 4)
-    if len(rects) == 0:
+    sectors = _sector_array(len(scan.ranges_m), scan.angle_increment, params.sector_deg)
+    if len(rects) == 0 or not len(sectors):
         return []
-    angles = scan.angles_rad
     # Returns closer than min_range are unreliable, not free space: they count as occluders.
     ranges = np.where(scan.ranges_m < params.min_range, 0.0, scan.ranges_m)
     ranges = np.where(np.isnan(ranges), 0.0, ranges)
-    tri = laser_triangle((sensor.x, sensor.y), sensor.theta, angles[k0], angles[k1],
-                         scan.range_max)
     actions = np.zeros(len(rects), dtype=np.int64)
     out = np.zeros((len(rects), 2, 4))
-    _analyse(rects, tri, sensor.x, sensor.y, sensor.theta, angles, ranges, k0, k1,
-             abs(scan.angle_increment) / 2, params.removal_margin, params.min_cut, actions, out)
+    _analyse(rects, sectors, sensor.x, sensor.y, sensor.theta,
+             scan.angles_rad, ranges, scan.range_max, abs(scan.angle_increment) / 2,
+             params.removal_margin, params.min_cut, actions, out)
     decisions = []
     for j in np.flatnonzero(actions):
         action = int(actions[j])
