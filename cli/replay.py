@@ -19,7 +19,7 @@ _SHOWN = ["n_categories", "false_occupied_area", "false_occupied_area_raw", "pha
 def format_value(value: float) -> str:
     if isinstance(value, float) and math.isnan(value):
         return "-"
-    if isinstance(value, int) or float(value).is_integer() and abs(value) >= 1:
+    if isinstance(value, int) or (float(value).is_integer() and abs(value) >= 1):
         return f"{int(value)}"
     return f"{value:.4g}"
 

@@ -22,8 +22,14 @@ from typing import Any
 
 from .errors import PafartError
 
-__all__ = ["BUNDLE_FILES", "TIMING_KEYS", "Bundle", "BundleError", "BundleBuilder",
-           "read_bundle"]
+__all__ = [
+    "BUNDLE_FILES",
+    "TIMING_KEYS",
+    "Bundle",
+    "BundleBuilder",
+    "BundleError",
+    "read_bundle",
+]
 
 BUNDLE_FILES = ("info.json", "summary.json", "timeseries.csv", "trials.csv", "map.mcap")
 # Measured, not computed: they differ between two replays of the same log.

@@ -28,6 +28,7 @@ Choices the paper leaves open, kept as parameters (``PerceptionParams``):
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -158,7 +159,7 @@ def sector_beams(n_beams: int, angle_increment: float, sector_deg: float) -> lis
     aperture = angle_increment * (n_beams - 1)
     count = max(1, math.ceil(aperture / math.radians(sector_deg) - 1e-9))
     edges = np.linspace(0, n_beams - 1, count + 1).round().astype(int)
-    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
+    return [(int(a), int(b)) for a, b in itertools.pairwise(edges) if b > a]
 
 
 @njit(cache=True)
@@ -261,7 +262,7 @@ def _footprint_passes(centre, width, reach, angles, ranges, half_step):
         hi = min(hi, lo + n - 1)
     else:
         lo, hi = max(lo, 0), min(hi, n - 1)
-    for k in range(lo, hi + 1):
+    for k in range(lo, hi + 1):  # noqa: SIM110 - numba compiles loops, not generators
         if ranges[k % n] > reach:
             return True
     return False

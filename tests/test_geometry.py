@@ -37,6 +37,16 @@ def brute_force_range(ox, oy, angle, boxes, bounds, max_range) -> float:
 _coord = st.floats(0.05, 4.95)
 
 
+def _grazes_a_corner(origin, angle, rects) -> bool:
+    dx, dy = math.cos(angle), math.sin(angle)
+    for x0, y0, x1, y1 in rects:
+        for cx, cy in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
+            along = (cx - origin[0]) * dx + (cy - origin[1]) * dy
+            if along >= 0 and abs((cx - origin[0]) * dy - (cy - origin[1]) * dx) < 1e-9:
+                return True
+    return False
+
+
 @settings(max_examples=200, deadline=None)
 @given(
     origin=st.tuples(_coord, _coord),
@@ -50,6 +60,8 @@ def test_cast_rays_equals_brute_force(origin, angles, boxes) -> None:
     got = cast_rays(np.array(origin), np.array([angles]), np.array(rects).reshape(-1, 4),
                     bounds, 2.5)[0]
     for a, r in zip(angles, got, strict=True):
+        if _grazes_a_corner(origin, a, rects):
+            continue  # hit or miss is decided by the last bit there; both answers are right
         expected = brute_force_range(*origin, a, rects, bounds, 2.5)
         if math.isinf(expected):
             assert math.isinf(r)

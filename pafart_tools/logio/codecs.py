@@ -20,10 +20,10 @@ import numpy as np
 from ..types import Pose2D, Scan
 
 __all__ = [
+    "box_triangles",
     "decode_laser_scan",
     "decode_odometry_pose",
     "decode_pose_stamped",
-    "box_triangles",
     "encode_laser_scan",
     "encode_laser_scans",
     "encode_motion",

@@ -1,0 +1,311 @@
+"""Section V: the predicates against brute force, and Figs. 2 and 5 on hand-made FARs and scans."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from pafart_tools.geometry import (
+    largest_inner_subrect,
+    laser_triangle,
+    rect_inside_triangle,
+    rect_slice,
+    triangle_contains,
+)
+from pafart_tools.mapping import LearnerParams, MapLearner
+from pafart_tools.perception import (
+    PRUNE,
+    SHRINK,
+    SPLIT,
+    PerceptionParams,
+    removal_decisions,
+    scan_points,
+    slice_is_free,
+)
+from pafart_tools.types import Pose2D, Scan, Step
+
+HALF = math.radians(15)
+_coord = st.floats(-3.0, 3.0, allow_nan=False)
+
+
+def _tri(heading: float = 0.0) -> np.ndarray:
+    return laser_triangle(0.0, 0.0, heading, -HALF, HALF, 2.0)
+
+
+def _barycentric_inside(tri: np.ndarray, p) -> bool:
+    (ax, ay), (bx, by), (cx, cy) = tri
+    det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy)
+    l1 = ((by - cy) * (p[0] - cx) + (cx - bx) * (p[1] - cy)) / det
+    l2 = ((cy - ay) * (p[0] - cx) + (ax - cx) * (p[1] - cy)) / det
+    return min(l1, l2, 1 - l1 - l2) >= -1e-9
+
+
+@settings(max_examples=300, deadline=None)
+@given(px=_coord, py=_coord, heading=st.floats(-math.pi, math.pi))
+def test_point_in_a_equals_barycentric(px: float, py: float, heading: float) -> None:
+    tri = _tri(heading)
+    expected = _barycentric_inside(tri, (px, py))
+    assume(_edge_margin(tri, (px, py)) > 1e-6)  # away from the edges both must agree exactly
+    assert triangle_contains(tri, px, py) == expected
+
+
+def _edge_margin(tri: np.ndarray, p) -> float:
+    """Distance from p to the nearest of the triangle's edge lines."""
+    out = math.inf
+    for k in range(3):
+        (ax, ay), (bx, by) = tri[k], tri[(k + 1) % 3]
+        out = min(out, abs((bx - ax) * (p[1] - ay) - (by - ay) * (p[0] - ax))
+                  / math.hypot(bx - ax, by - ay))
+    return out
+
+
+def _rect(x, y, w, h):
+    return x, y, x + w, y + h
+
+
+_rects = st.tuples(st.floats(0.3, 2.2), st.floats(-1.0, 1.0), st.floats(0.0, 0.8),
+                   st.floats(0.0, 0.8))
+
+
+@settings(max_examples=300, deadline=None)
+@given(r=_rects)
+def test_far_inside_a_equals_sampled_boundary(r) -> None:
+    x0, y0, x1, y1 = _rect(*r)
+    tri = _tri()
+    t = np.linspace(0, 1, 41)
+    boundary = np.concatenate([np.stack([x0 + (x1 - x0) * t, np.full_like(t, y0)], 1),
+                               np.stack([x0 + (x1 - x0) * t, np.full_like(t, y1)], 1),
+                               np.stack([np.full_like(t, x0), y0 + (y1 - y0) * t], 1),
+                               np.stack([np.full_like(t, x1), y0 + (y1 - y0) * t], 1)])
+    sampled = all(_barycentric_inside(tri, p) for p in boundary)
+    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    assume(min(_edge_margin(tri, c) for c in corners) > 1e-6)  # tolerances differ on the edge
+    assert rect_inside_triangle(tri, x0, y0, x1, y1) == sampled
+
+
+@settings(max_examples=300, deadline=None)
+@given(r=st.tuples(st.floats(0.3, 2.0), st.floats(-1.0, 1.0), st.floats(0.0, 0.5),
+                   st.floats(0.0, 0.5)))
+def test_gamma_is_the_smallest_slice_holding_the_far(r) -> None:
+    x0, y0, x1, y1 = _rect(*r)
+    lo, hi, radius = rect_slice(0.0, 0.0, 0.0, x0, y0, x1, y1)
+    xs, ys = np.meshgrid(np.linspace(x0, x1, 30), np.linspace(y0, y1, 30))
+    angles = np.arctan2(ys, xs)
+    dist = np.hypot(xs, ys)
+    assert angles.min() >= lo - 1e-12 and angles.max() <= hi + 1e-12
+    assert dist.max() <= radius + 1e-12
+    # smallest: the extreme corners attain the bounds
+    assert math.isclose(angles.min(), lo, abs_tol=1e-12)
+    assert math.isclose(angles.max(), hi, abs_tol=1e-12)
+    assert math.isclose(dist.max(), radius, abs_tol=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(r=_rects)
+def test_p0_is_inside_a_and_maximal(r) -> None:
+    x0, y0, x1, y1 = _rect(*r)
+    tri = _tri()
+    px0, py0, px1, py1, axis = largest_inner_subrect(tri, x0, y0, x1, y1)
+    if axis < 0:
+        # no full-height or full-width strip of the FAR lies in A
+        for cut in np.linspace(x0, x1, 25):
+            assert not (_barycentric_inside(tri, (cut, y0)) and _barycentric_inside(tri,
+                                                                                   (cut, y1)))
+        return
+    assert rect_inside_triangle(tri, px0, py0, px1, py1)
+    assert x0 - 1e-12 <= px0 <= px1 <= x1 + 1e-12 and y0 - 1e-12 <= py0 <= py1 <= y1 + 1e-12
+    area = (px1 - px0) * (py1 - py0)
+    # brute force: the best strip of either orientation found on a fine grid is no larger
+    best = 0.0
+    for lo in np.linspace(x0, x1, 30):
+        for hi in np.linspace(lo, x1, 30):
+            if rect_inside_triangle(tri, lo, y0, hi, y1):
+                best = max(best, (hi - lo) * (y1 - y0))
+    for lo in np.linspace(y0, y1, 30):
+        for hi in np.linspace(lo, y1, 30):
+            if rect_inside_triangle(tri, x0, lo, x1, hi):
+                best = max(best, (x1 - x0) * (hi - lo))
+    assert area >= best - 1e-9
+
+
+# ---- hand-made scans ------------------------------------------------------------------------
+
+
+def _scan(ranges, aperture_deg: float = 30.0, max_range: float = 2.0) -> Scan:
+    ranges = np.asarray(ranges, dtype=np.float64)
+    n = len(ranges)
+    half = math.radians(aperture_deg) / 2
+    return Scan(0, ranges, -half, 2 * half / (n - 1), 0.0, max_range, "laser")
+
+
+ORIGIN = Pose2D(0.0, 0.0, 0.0)
+PARAMS = PerceptionParams()
+
+
+def test_fig2e_far_inside_a_with_free_slice_is_pruned() -> None:
+    far = np.array([[1.0, -0.1, 1.2, 0.1]])
+    [d] = removal_decisions(far, _scan([np.inf] * 31), ORIGIN, PARAMS)
+    assert d.action == PRUNE and d.index == 0
+
+
+def test_far_with_its_object_still_there_is_kept() -> None:
+    far = np.array([[1.0, -0.1, 1.2, 0.1]])
+    ranges = np.full(31, np.inf)
+    ranges[15] = 1.1  # one return inside Γ
+    assert removal_decisions(far, _scan(ranges), ORIGIN, PARAMS) == []
+
+
+def test_occluded_far_is_kept() -> None:
+    far = np.array([[1.5, -0.1, 1.7, 0.1]])
+    assert removal_decisions(far, _scan(np.full(31, 0.8)), ORIGIN, PARAMS) == []
+
+
+def test_returns_beyond_the_far_mean_free_space() -> None:
+    far = np.array([[1.0, -0.1, 1.2, 0.1]])
+    [d] = removal_decisions(far, _scan(np.full(31, 1.9)), ORIGIN, PARAMS)
+    assert d.action == PRUNE
+
+
+def test_far_no_beam_reaches_is_kept() -> None:
+    far = np.array([[1.0, -0.001, 1.0005, 0.001]])
+    sparse = _scan([np.inf, np.inf], aperture_deg=30.0)  # beams at ±15° only
+    assert not slice_is_free(0.0, 0.0, 0.0, *far[0], sparse.angles_rad, sparse.ranges_m, 0, 1,
+                             0.0, 0.05)
+
+
+def test_fig5a_one_radial_border_shrinks() -> None:
+    # The FAR reaches above the upper radial border; the part inside A is free.
+    far = np.array([[1.2, 0.1, 1.4, 0.6]])
+    [d] = removal_decisions(far, _scan([np.inf] * 31), ORIGIN, PARAMS)
+    assert d.action == SHRINK
+    kx0, ky0, kx1, ky1 = d.keep
+    assert (kx0, kx1) == (1.2, 1.4) and ky1 == 0.6 and ky0 > 0.1
+    assert not rect_inside_triangle(_tri(), kx0, ky0 + 1e-9, kx1, ky1)
+    assert math.isclose(ky0, 1.2 * math.tan(HALF), rel_tol=1e-9)
+
+
+def test_fig5b_two_radial_borders_split() -> None:
+    far = np.array([[1.0, -0.7, 1.1, 0.7]])
+    [d] = removal_decisions(far, _scan([np.inf] * 31), ORIGIN, PARAMS)
+    assert d.action == SPLIT
+    low, high = sorted([d.keep, d.new], key=lambda r: r[1])
+    assert low[1] == -0.7 and high[3] == 0.7
+    assert math.isclose(low[3], -1.0 * math.tan(HALF), rel_tol=1e-9)
+    assert math.isclose(high[1], 1.0 * math.tan(HALF), rel_tol=1e-9)
+
+
+def test_fig5_object_inside_p0_keeps_the_far() -> None:
+    far = np.array([[1.0, -0.7, 1.1, 0.7]])
+    ranges = np.full(31, np.inf)
+    ranges[15] = 1.05
+    assert removal_decisions(far, _scan(ranges), ORIGIN, PARAMS) == []
+
+
+def test_decisions_equal_the_brute_force_over_sectors() -> None:
+    """The one-pass kernel (with its footprint pre-filter) against a plain per-FAR, per-sector
+    evaluation of the same rules on random FARs and scans of a 360° laser."""
+    from pafart_tools.perception import _analyse_far, sector_beams
+
+    rng = np.random.default_rng(4)
+    for _ in range(40):
+        n = 360
+        scan = Scan(0, np.where(rng.random(n) < 0.5, np.inf, rng.uniform(0.2, 4.0, n)),
+                    -math.pi, 2 * math.pi / n, 0.0, 4.0, "laser")
+        corner = rng.uniform(-4, 4, (60, 2))
+        rects = np.column_stack([corner, corner + rng.uniform(0, 0.6, (60, 2))])
+        sensor = Pose2D(0.1, -0.2, float(rng.uniform(-3, 3)))
+        got = {d.index: d for d in removal_decisions(rects, scan, sensor, PARAMS)}
+        angles = scan.angles_rad
+        for j in range(len(rects)):
+            actions, out = np.zeros(len(rects), dtype=np.int64), np.zeros((len(rects), 2, 4))
+            for k0, k1 in sector_beams(n, scan.angle_increment, 30.0):
+                tri = laser_triangle(sensor.x, sensor.y, sensor.theta, angles[k0], angles[k1],
+                                     4.0)
+                _analyse_far(j, rects, tri, sensor.x, sensor.y, sensor.theta, angles,
+                             scan.ranges_m, k0, k1, abs(scan.angle_increment) / 2, 0.05, 0.01,
+                             actions, out)
+                if actions[j]:
+                    break
+            assert (got[j].action if j in got else 0) == actions[j]
+
+
+# ---- points and the learner -----------------------------------------------------------------
+
+
+def test_scan_points_drop_no_return_short_and_isolated() -> None:
+    ranges = np.full(31, np.inf)
+    ranges[5:10] = 1.0
+    ranges[20] = 1.5  # isolated: no neighbour
+    ranges[25:28] = 0.05
+    params = PerceptionParams(min_range=0.1)
+    pts = scan_points(_scan(ranges), ORIGIN, params)
+    assert len(pts) == 5
+    assert np.allclose(np.hypot(pts[:, 0], pts[:, 1]), 1.0)
+    assert len(scan_points(_scan(ranges), ORIGIN, PerceptionParams(filter_isolated=False,
+                                                                    min_range=0.1))) == 6
+
+
+def _step(ranges, pose=ORIGIN, stamp=0) -> tuple[Step, Pose2D]:
+    return Step(stamp, _scan(ranges)._replace(stamp_ns=stamp), None, pose, pose), pose
+
+
+def test_learner_prunes_a_removed_object_and_fartna_keeps_it() -> None:
+    wall = np.full(31, 1.5)
+    for model in ("pafartna", "fartna"):
+        learner = MapLearner(model, (-3, -3, 3, 3), LearnerParams())
+        learner.update(*_step(wall))
+        assert learner.n_categories >= 1
+        events = learner.update(*_step(np.full(31, np.inf), stamp=1))
+        if model == "pafartna":
+            assert learner.n_categories == 0
+            assert {e.kind for e in events} == {"pruned"}
+        else:
+            assert learner.n_categories >= 1 and events == []
+
+
+def test_scans_one_by_one_and_in_a_batch_give_the_same_map() -> None:
+    import tempfile
+    from pathlib import Path
+
+    from conftest import SCENARIOS
+
+    from pafart_tools.logio import open_log
+    from pafart_tools.record import record
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "smoke.mcap"
+        record(SCENARIOS["smoke"], path)
+        with open_log(path) as log:
+            steps = list(log.steps())
+            bounds = log.metadata["world_bounds"]
+    for model in ("pafartna", "fartna", "grid"):
+        one, batch = MapLearner(model, bounds), MapLearner(model, bounds)
+        for s in steps:
+            one.update(s, s.odom)
+        for k in range(0, len(steps), 37):
+            chunk = steps[k : k + 37]
+            batch.update_many(chunk, [s.odom for s in chunk])
+        assert np.array_equal(one.rects(), batch.rects())
+        assert one.n_categories == batch.n_categories > 0
+
+
+@pytest.mark.parametrize("name", ["rho", "max_far_size", "use_ir", "grid_resolution"])
+def test_every_learner_parameter_can_be_set(name: str) -> None:
+    from pafart_tools.mapping import parse_settings
+
+    value = {"rho": "0.97", "max_far_size": "0.4", "use_ir": "false",
+             "grid_resolution": "0.1"}[name]
+    params = parse_settings([f"{name}={value}"])
+    assert str(getattr(params, name)).lower() == value
+
+
+def test_unknown_setting_lists_the_valid_ones() -> None:
+    from pafart_tools import ConfigError
+    from pafart_tools.mapping import parse_settings
+
+    with pytest.raises(ConfigError, match="unknown parameter; valid: max_far_size, rho"):
+        parse_settings(["colour=red"])

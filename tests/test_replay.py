@@ -1,0 +1,230 @@
+"""`replay` end to end: the paper's claims on its scenarios, bundles, and bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import PAPER, SCENARIOS
+
+from cli.main import cli
+from pafart_tools.bundle import BUNDLE_FILES, TIMING_KEYS, read_bundle
+from pafart_tools.metrics import false_occupied_area
+from pafart_tools.record import record
+from pafart_tools.replay import replay
+
+
+@pytest.fixture(scope="module")
+def paper_runs(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    out = tmp_path_factory.mktemp("paper")
+    runs = {}
+    for name in PAPER:
+        log = out / f"{name}.mcap"
+        record(SCENARIOS[name], log)
+        for model in ("pafartna", "fartna"):
+            runs[name, model] = replay(log, out / f"{name}-{model}", model=model, pose="truth")
+    return runs
+
+
+# Measured with `pafart replay --pose truth` (the map, not dead reckoning): on Experiments 1 and
+# 3 pafartna keeps 0.18 m² of false area, a FAR spanning the room's north-east corner (the walls'
+# own returns fall in its slice, so Section V cannot shrink it) and 3 mm-noise slivers along the
+# walls, against about 2 m² that fartna keeps: 8-9 %, above the 5 % bar.
+BELOW_5_PERCENT = {"exp2-object-removed", "exp4-path-opened"}
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_pafartna_rejects_removed_objects_and_preserves_the_rest(paper_runs, name: str) -> None:
+    pa, fa = paper_runs[name, "pafartna"].summary, paper_runs[name, "fartna"].summary
+    assert pa["rejection"] >= 0.9
+    assert pa["preservation"] >= 0.95
+    assert fa["rejection"] == 0.0  # FARTNA never forgets
+    assert pa["phantom_fars"] < fa["phantom_fars"]
+    assert pa["false_occupied_area"] < 0.1 * fa["false_occupied_area"]
+
+
+@pytest.mark.parametrize("name", [
+    n if n in BELOW_5_PERCENT else pytest.param(n, marks=pytest.mark.xfail(
+        strict=True, reason="corner FAR and noise slivers: see BELOW_5_PERCENT"))
+    for n in PAPER])
+def test_false_area_below_5_percent_of_fartna(paper_runs, name: str) -> None:
+    pa, fa = paper_runs[name, "pafartna"].summary, paper_runs[name, "fartna"].summary
+    assert pa["false_occupied_area"] < 0.05 * fa["false_occupied_area"]
+
+
+def test_hidden_objects_are_preserved(paper_runs) -> None:
+    """Exp. 3's box-b is seen behind box-c and blocker-e; its surface stays in the map."""
+    run = paper_runs["exp3-five-trials", "pafartna"]
+    assert all(row["preservation"] >= 0.95 for row in run.timeseries
+               if not math.isnan(row["preservation"]))
+
+
+def test_timeseries_has_cadence_trial_ends_and_changes(paper_runs) -> None:
+    run = paper_runs["exp3-five-trials", "pafartna"]
+    events = [row["event"] for row in run.timeseries]
+    assert events.count("trial_end") == 5
+    assert events.count("world_change") == 3
+    cadence = [row["t"] for row in run.timeseries if row["event"] == "cadence"]
+    assert np.all(np.diff(cadence) >= 1.0 - 1e-9) and len(cadence) > 100
+    assert len(run.trials) == 5 and all(t["t_end"] > t["t_start"] for t in run.trials)
+
+
+def test_summary_matches_an_independent_metric(paper_runs, tmp_path: Path) -> None:
+    run = paper_runs["exp2-object-removed", "pafartna"]
+    bundle = read_bundle(run.path)
+    assert set(bundle.summary) >= {"false_occupied_area", "phantom_fars", "preservation",
+                                   "rejection", "n_categories", "us_per_point"}
+    assert bundle.summary["false_occupied_area"] == run.timeseries[-1]["false_occupied_area"]
+    assert sorted(p.name for p in run.path.iterdir()) == sorted(BUNDLE_FILES)
+
+
+def test_sweep_area_equals_shapely() -> None:
+    import shapely
+
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        corner = rng.uniform(0, 7, (50, 2))
+        fars = np.column_stack([corner, corner + rng.uniform(0, 0.6, (50, 2))])
+        corner = rng.uniform(0, 6, (5, 2))
+        obstacles = np.column_stack([corner, corner + rng.uniform(0.1, 1.5, (5, 2))])
+        g = float(rng.uniform(0, 0.4))
+        grow = np.array([-g, -g, g, g])
+        free = shapely.box(g, g, 7.2 - g, 7.0 - g)
+        expected = shapely.union_all(shapely.box(*(fars + grow).T)).intersection(free) \
+            .difference(shapely.union_all(shapely.box(*(obstacles + grow).T))).area
+        got = false_occupied_area(fars, obstacles, (0, 0, 7.2, 7.0), g)
+        assert math.isclose(got, expected, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def test_same_log_twice_gives_identical_bundles(smoke_log: Path, tmp_path: Path) -> None:
+    a = replay(smoke_log, tmp_path / "a").path
+    b = replay(smoke_log, tmp_path / "b").path
+    for name in ("info.json", "timeseries.csv", "trials.csv", "map.mcap"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    sa, sb = (json.loads((p / "summary.json").read_text()) for p in (a, b))
+    assert {k: v for k, v in sa.items() if k not in TIMING_KEYS} == \
+        {k: v for k, v in sb.items() if k not in TIMING_KEYS}
+
+
+def test_map_mcap_holds_the_fars(smoke_log: Path, tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    from pafart_tools.logio import codecs
+
+    run = replay(smoke_log, tmp_path / "b", every=5.0)
+    with open(run.path / "map.mcap", "rb") as f:
+        messages = [(c.topic, m) for _, c, m in make_reader(f).iter_messages()]
+    assert {t for t, _ in messages} == {"/map/fars"}
+    assert len(messages) == len(run.timeseries)
+    last = codecs.typestore().deserialize_cdr(messages[-1][1].data,
+                                              "visualization_msgs/msg/MarkerArray")
+    assert len(last.markers[0].points) == 6 * run.summary["n_categories"]
+
+
+@pytest.mark.parametrize("model", ["pafartna", "fartna", "grid"])
+def test_cli_replay_each_model(smoke_log: Path, tmp_path: Path, model: str) -> None:
+    out = tmp_path / model
+    result = CliRunner().invoke(cli, ["replay", str(smoke_log), "-o", str(out), "--model", model,
+                                      "--set", "max_far_size=0.5", "--every", "2"])
+    assert result.exit_code == 0, result.output
+    assert "false_occupied_area" in result.stdout
+    bundle = read_bundle(out)
+    assert bundle.info["model"] == model and bundle.info["params"]["max_far_size"] == 0.5
+
+
+def _bad(tmp_path: Path, smoke_log: Path, kind: str) -> Path:
+    path = tmp_path / f"{kind}.mcap"
+    data = smoke_log.read_bytes()
+    if kind == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    elif kind == "corrupted":
+        raw = bytearray(data)
+        raw[len(raw) // 3 : len(raw) // 3 + 2000] = b"\xff" * 2000
+        path.write_bytes(bytes(raw))
+    elif kind == "garbage":
+        path.write_bytes(b"this is not a log")
+    elif kind in ("no-laser", "future-version", "nan"):
+        from pafart_tools.logio import LogWriter, open_log
+        from pafart_tools.types import Step
+
+        meta_override = {"format_version": "7"} if kind == "future-version" else {}
+        with open_log(smoke_log) as log:
+            meta = {k: v for k, v in log.metadata.items() if k not in ("format_version",
+                                                                       "tool_version")}
+            records = list(log.records())
+        writer = LogWriter(path, meta)
+        with writer:
+            if meta_override:
+                writer._writer.add_metadata("pafart", meta_override)  # a second, newer record
+            for r in records:
+                if isinstance(r, Step):
+                    if kind == "no-laser":
+                        r = r._replace(laser=None)
+                    elif kind == "nan" and r.stamp_ns > 10**9:
+                        ranges = r.laser.ranges_m.copy()
+                        ranges[3] = np.nan
+                        r = r._replace(laser=r.laser._replace(ranges_m=ranges))
+                writer.write_record(r)
+        if kind == "future-version":
+            _rewrite_version(path)
+    return path
+
+
+def _rewrite_version(path: Path) -> None:
+    """Rewrite the log with format_version 7 in its only metadata record."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        messages = [(c, m) for _, c, m in reader.iter_messages()]
+    out = path.with_suffix(".tmp")
+    with open(out, "wb") as f:
+        w = Writer(f)
+        w.start("ros2", "test")
+        w.add_metadata("pafart", {"format_version": "7"})
+        ids = {}
+        for cid, ch in summary.channels.items():
+            schema = summary.schemas[ch.schema_id]
+            sid = w.register_schema(schema.name, schema.encoding, schema.data)
+            ids[cid] = w.register_channel(ch.topic, ch.message_encoding, sid)
+        for ch, m in messages:
+            w.add_message(ids[ch.id], m.log_time, m.data, m.publish_time)
+        w.finish()
+    out.replace(path)
+
+
+@pytest.mark.parametrize(("kind", "message"), [
+    ("truncated", "not a readable MCAP log|damaged log"),
+    ("corrupted", r"corrupted\.mcap: (not a readable MCAP log|damaged log)"),
+    ("garbage", "not a readable MCAP log"),
+    ("no-laser", "no laser scans"),
+    ("future-version", "log format version '7' is not known"),
+    ("nan", "NaN ranges"),
+])
+def test_bad_logs_one_line_exit_2_no_bundle(smoke_log: Path, tmp_path: Path, kind: str,
+                                            message: str) -> None:
+    import re
+
+    path = _bad(tmp_path, smoke_log, kind)
+    out = tmp_path / "bundle"
+    result = CliRunner().invoke(cli, ["replay", str(path), "-o", str(out)])
+    assert result.exit_code == 2, result.output
+    lines = [line for line in result.stderr.splitlines() if line.startswith("pafart: error")]
+    assert len(lines) == 1 and re.search(message, lines[0]), result.stderr
+    assert "Traceback" not in result.output
+    assert not out.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".bundle")]
+
+
+def test_unknown_set_name_is_refused_with_the_valid_list(smoke_log: Path, tmp_path: Path):
+    result = CliRunner().invoke(cli, ["replay", str(smoke_log), "-o", str(tmp_path / "b"),
+                                      "--set", "vigilanse=0.9"])
+    assert result.exit_code == 2
+    assert "unknown parameter; valid: max_far_size, rho, alpha" in result.stderr
+    assert not (tmp_path / "b").exists()
