@@ -178,9 +178,9 @@ class MapLearner:
         laser = sensor_pose(pose, self.laser_mount)
         if self.model == "grid":
             if step.laser is not None:
-                self._grid.insert(step.laser, laser)
+                self.points_learned += self._grid.insert(step.laser, laser)
             if step.ir is not None and self.params.use_ir:
-                self._grid.insert(step.ir, sensor_pose(pose, self.ir_mount))
+                self.points_learned += self._grid.insert(step.ir, sensor_pose(pose, self.ir_mount))
             return events
         if self.model == "pafartna" and step.laser is not None:
             events += self._perceive_removals(step, laser)
@@ -297,12 +297,15 @@ class _Grid:
         self.l_occ = _logit(p.grid_threshold)
         self.clear_no_return = p.grid_clear_no_return
 
-    def insert(self, scan, sensor: Pose2D) -> None:
+    def insert(self, scan, sensor: Pose2D) -> int:
+        """Ray-trace one scan; return its number of returns."""
         self.scan_id += 2
         _grid_insert(self.logodds, self.touched, self.scan_id, self.x0, self.y0, self.res,
                      sensor.x, sensor.y, sensor.theta + scan.angles_rad, scan.ranges_m,
                      scan.range_max, self.clear_no_return, self.l_hit, self.l_miss,
                      self.l_min, self.l_max)
+        r = scan.ranges_m
+        return int((np.isfinite(r) & (r <= scan.range_max)).sum())
 
     def occupied(self) -> np.ndarray:
         return self.logodds > self.l_occ

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .geometry import ray_box_distance
+from .geometry import cast_rays
 from .types import Pose2D, Scan, WorldUpdate
 
 __all__ = [
@@ -28,6 +28,7 @@ __all__ = [
 GROUND_TRUTH_METRICS = ("false_occupied_area", "false_occupied_area_raw", "phantom_fars",
                         "preservation", "rejection", "map_f1")
 WALLS = "__walls__"
+_NO_WALLS = (-1e18, -1e18, 1e18, 1e18)
 
 
 @njit(cache=True)
@@ -94,32 +95,6 @@ def points_near_boxes(points, boxes, tol):
                 out[p] = True
                 break
     return out
-
-
-@njit(cache=True)
-def _classify(points, boxes, bounds, tol):
-    """Index of the surface each point lies on: 0 the walls, k + 1 box k, −1 none within tol."""
-    out = np.full(points.shape[0], -1, dtype=np.int64)
-    for p in range(points.shape[0]):
-        px, py = points[p, 0], points[p, 1]
-        best = max(min(px - bounds[0], py - bounds[1], bounds[2] - px, bounds[3] - py), 0.0)
-        label = 0
-        for k in range(boxes.shape[0]):
-            dx = max(boxes[k, 0] - px, 0.0, px - boxes[k, 2])
-            dy = max(boxes[k, 1] - py, 0.0, py - boxes[k, 3])
-            d = np.sqrt(dx * dx + dy * dy)
-            if d < best:
-                best, label = d, k + 1
-        if best <= tol:
-            out[p] = label
-    return out
-
-
-def _wall_distance(points: np.ndarray, bounds) -> np.ndarray:
-    """Distance from points inside the bounds to the boundary walls."""
-    x0, y0, x1, y1 = bounds
-    return np.maximum(np.minimum.reduce([points[:, 0] - x0, points[:, 1] - y0,
-                                         x1 - points[:, 0], y1 - points[:, 1]]), 0.0)
 
 
 @njit(cache=True)
@@ -210,11 +185,17 @@ def phantom_count(fars: np.ndarray, obstacles: np.ndarray, bounds, tol: float) -
     return int((~near).sum())
 
 
+_CELL_BITS = 24
+_CELL_OFFSET = 1 << (_CELL_BITS - 1)
+_CELL_MASK = (1 << _CELL_BITS) - 1
+
+
 class GroundTruth:
     """The true world over time and the obstacle surface points the laser has observed.
 
-    Observed points are kept per obstacle as unique cells of a ``quantum`` lattice, so memory is
-    bounded by the obstacles' perimeters, not by the log's length.
+    Observed points are kept as unique cells of a ``quantum`` lattice tagged with the surface
+    they lie on, so memory is bounded by the obstacles' perimeters, not by the log's length.
+    A cell key packs the surface label (16 bits) and the cell's x and y (24 bits each).
     """
 
     def __init__(self, bounds, tol: float = 0.05, quantum: float = 0.01) -> None:
@@ -223,8 +204,10 @@ class GroundTruth:
         self.present: dict[str, tuple] = {}
         self.removed: dict[str, tuple] = {}
         self._boxes = np.empty((0, 4))
-        self._observed: dict[str, np.ndarray] = {}
-        self._pending: dict[str, list[np.ndarray]] = {}
+        self._labels: dict[str, int] = {WALLS: 0}
+        self._box_labels = np.zeros(0, dtype=np.int64)
+        self._observed = np.empty(0, dtype=np.int64)
+        self._pending: list[np.ndarray] = []
 
     def apply(self, update: WorldUpdate) -> None:
         for oid in update.removed:
@@ -233,42 +216,72 @@ class GroundTruth:
         for oid, rect in update.added.items():
             self.present[oid] = tuple(rect)
             self.removed.pop(oid, None)
-            self._observed.pop(oid, None)
-            self._pending.pop(oid, None)
+            if oid in self._labels:  # an id used again is a new object: forget the old one
+                keys = self._merged()
+                self._observed = keys[(keys >> 2 * _CELL_BITS) != self._labels[oid]]
+            self._labels.setdefault(oid, len(self._labels))
         self._boxes = np.array(list(self.present.values()), dtype=np.float64).reshape(-1, 4)
+        self._box_labels = np.array([self._labels[o] for o in self.present], dtype=np.int64)
 
     def boxes(self) -> np.ndarray:
         return self._boxes
 
     def observe(self, scan: Scan, sensor: Pose2D) -> None:
         """File each return (seen from the true sensor pose) under the surface it lies on."""
-        r = scan.ranges_m
-        valid = np.isfinite(r) & (r <= scan.range_max)
-        if not valid.any():
-            return
-        a = sensor.theta + scan.angles_rad[valid]
-        pts = np.stack([sensor.x + r[valid] * np.cos(a), sensor.y + r[valid] * np.sin(a)], 1)
-        labels = _classify(pts, self._boxes, np.array(self.bounds), self.tol)
-        cells = np.round(pts / self.quantum).astype(np.int64)
-        keys = (cells[:, 0] << 32) + (cells[:, 1] & 0xFFFFFFFF)
-        names = [WALLS, *self.present]
-        for label in np.unique(labels[labels >= 0]):
-            self._pending.setdefault(names[label], []).append(keys[labels == label])
+        self._pending.append(_observed_keys(
+            np.ascontiguousarray(scan.ranges_m, dtype=np.float64), scan.angle_min,
+            scan.angle_increment, scan.range_max, sensor.x, sensor.y, sensor.theta,
+            self._boxes, self._box_labels, np.array(self.bounds), self.tol, self.quantum))
 
-    def _points(self, name: str) -> np.ndarray:
-        pending = self._pending.pop(name, None)
-        if pending:
-            self._observed[name] = np.unique(np.concatenate(
-                [self._observed.get(name, np.empty(0, dtype=np.int64)), *pending]))
-        keys = self._observed.get(name, np.empty(0, dtype=np.int64))
-        cells = np.stack([keys >> 32, (keys & 0xFFFFFFFF).astype(np.int32).astype(np.int64)], 1)
-        return cells.astype(np.float64) * self.quantum
+    def _merged(self) -> np.ndarray:
+        """The sorted unique keys: new keys are deduplicated alone, then merged in."""
+        if self._pending:
+            new = np.unique(np.concatenate(self._pending))
+            self._pending = []
+            at = np.searchsorted(self._observed, new)
+            seen = at < len(self._observed)
+            seen[seen] = self._observed[at[seen]] == new[seen]
+            if not seen.all():
+                self._observed = np.insert(self._observed, at[~seen], new[~seen])
+        return self._observed
 
     def surface_points(self, which: str) -> np.ndarray:
         """Observed points of obstacles that still exist (with the walls), or of removed ones."""
         names = [WALLS, *self.present] if which == "present" else list(self.removed)
-        parts = [self._points(n) for n in names]
-        return np.concatenate(parts) if parts else np.empty((0, 2))
+        keys = self._merged()
+        wanted = np.array([self._labels[n] for n in names], dtype=np.int64)
+        keys = keys[np.isin(keys >> 2 * _CELL_BITS, wanted)]
+        ix = ((keys >> _CELL_BITS) & _CELL_MASK) - _CELL_OFFSET
+        iy = (keys & _CELL_MASK) - _CELL_OFFSET
+        return np.stack([ix, iy], 1).astype(np.float64) * self.quantum
+
+
+@njit(cache=True)
+def _observed_keys(ranges, angle_min, increment, range_max, sx, sy, stheta, boxes, labels,
+                   bounds, tol, quantum):
+    out = np.empty(ranges.shape[0], dtype=np.int64)
+    n = 0
+    for k in range(ranges.shape[0]):
+        r = ranges[k]
+        if not (np.isfinite(r) and r <= range_max):
+            continue
+        a = stheta + angle_min + increment * k
+        px, py = sx + r * np.cos(a), sy + r * np.sin(a)
+        best = max(min(px - bounds[0], py - bounds[1], bounds[2] - px, bounds[3] - py), 0.0)
+        label = 0
+        for b in range(boxes.shape[0]):
+            dx = max(boxes[b, 0] - px, 0.0, px - boxes[b, 2])
+            dy = max(boxes[b, 1] - py, 0.0, py - boxes[b, 3])
+            d = np.sqrt(dx * dx + dy * dy)
+            if d < best:
+                best, label = d, labels[b]
+        if best <= tol:
+            ix = int(np.round(px / quantum)) + _CELL_OFFSET
+            iy = int(np.round(py / quantum)) + _CELL_OFFSET
+            out[n] = (label << (2 * _CELL_BITS)) | ((ix & _CELL_MASK) << _CELL_BITS) | \
+                (iy & _CELL_MASK)
+            n += 1
+    return out[:n]
 
 
 def map_metrics(fars: np.ndarray, truth: GroundTruth, gap: float) -> dict[str, float]:
@@ -310,8 +323,7 @@ def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float) -> di
     a = sensor.theta + scan.angles_rad
     d = np.stack([np.cos(a), np.sin(a)], 1)
     origins = np.broadcast_to(np.array([sensor.x, sensor.y]), d.shape)
-    crossing = ray_box_distance(origins, d, fars) < free_len if len(fars) else \
-        np.zeros(len(r), dtype=bool)
+    crossing = cast_rays(origins[:1], a[None, :], fars, _NO_WALLS, np.inf)[0] < free_len
     usable = free_len > 0
     contradiction = float(crossing[usable].mean()) if usable.any() else float("nan")
     pts = np.ascontiguousarray(origins[hit] + r[hit, None] * d[hit])

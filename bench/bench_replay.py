@@ -1,0 +1,85 @@
+"""Replay speed: a 10 Hz log of 360-beam scans through each model, metrics at 1 s included.
+
+    python bench/bench_replay.py [--repeat 1 3] [--models pafartna fartna grid]
+
+The log is Experiment 2's world and routes with a 360° laser of 360 beams and 4 m range (its
+second trial driven again, so that the log is about --repeat times as long). Each replay runs
+in a fresh subprocess so that its peak memory is its own: peak RSS should not grow with the
+log's length.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import platform
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from pafart_tools.record import record
+from pafart_tools.scenarios import builtin_scenarios
+from pafart_tools.sim import load_scenario
+
+CHILD = """
+import json, sys, time
+from pafart_tools.replay import replay
+from pafart_tools.logio import open_log
+from pafart_tools.mapping import MapLearner
+log, out, model = sys.argv[1:4]
+replay(log, out + ".warm", model=model)          # numba cache and imports
+result = replay(log, out, model=model)
+with open_log(log) as reader:                    # mapping alone, on steps already in memory
+    steps = list(reader.steps())
+    bounds = reader.metadata["world_bounds"]
+learner = MapLearner(model, bounds)
+start = time.perf_counter()
+for step in steps:
+    learner.update(step, step.odom)
+mapping = time.perf_counter() - start
+print(json.dumps({**result.summary, "mapping_pts_per_s": learner.points_learned / mapping,
+                  "mapping_scans_per_s": len(steps) / mapping}))
+"""
+
+
+def _log(path: Path, repeat: int) -> int:
+    sc = load_scenario(builtin_scenarios()["exp2-object-removed"])
+    laser = dataclasses.replace(sc.laser, aperture=math.radians(359.0), beams=360,
+                                max_range=4.0)
+    again = dataclasses.replace(sc.trials[1], changes=())
+    sc = dataclasses.replace(sc, laser=laser, trials=sc.trials + (again,) * 2 * (repeat - 1))
+    return record(sc, path).scans
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, nargs="+", default=[1, 3])
+    parser.add_argument("--models", nargs="+", default=["pafartna", "fartna", "grid"])
+    args = parser.parse_args()
+    print(f"# {platform.machine()}, Python {platform.python_version()}; one core, 10 Hz log, "
+          "360 beams, 4 m")
+    header = (f"{'model':<9} {'scans':>6} {'log s':>6} {'replay s':>8} {'x realtime':>10} "
+              f"{'map Mpts/s':>10} {'us/scan':>8} {'peak MB':>8} {'N':>6}")
+    print(header)
+    print("-" * len(header))
+    with tempfile.TemporaryDirectory() as tmp:
+        for repeat in args.repeat:
+            log = Path(tmp) / f"log{repeat}.mcap"
+            scans = _log(log, repeat)
+            for model in args.models:
+                out = subprocess.run([sys.executable, "-c", CHILD, str(log),
+                                      str(Path(tmp) / f"{model}{repeat}"), model],
+                                     capture_output=True, text=True, check=True)
+                s = json.loads(out.stdout.strip().splitlines()[-1])
+                log_s = s["replay_seconds"] * s["realtime_factor"]
+                print(f"{model:<9} {scans:>6} {log_s:>6.0f} {s['replay_seconds']:>8.3f} "
+                      f"{s['realtime_factor']:>10.0f} {s['mapping_pts_per_s'] / 1e6:>10.2f} "
+                      f"{1e6 / s['mapping_scans_per_s']:>8.1f} {s['peak_rss_mb']:>8.0f} "
+                      f"{s['n_categories']:>6.0f}")
+
+
+if __name__ == "__main__":
+    main()
