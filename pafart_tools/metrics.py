@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .geometry import cast_rays
 from .types import Pose2D, Scan, WorldUpdate
 
 __all__ = [
@@ -28,7 +27,6 @@ __all__ = [
 GROUND_TRUTH_METRICS = ("false_occupied_area", "false_occupied_area_raw", "phantom_fars",
                         "preservation", "rejection", "map_f1")
 WALLS = "__walls__"
-_NO_WALLS = (-1e18, -1e18, 1e18, 1e18)
 
 
 @njit(cache=True)
@@ -310,6 +308,45 @@ def map_metrics(fars: np.ndarray, truth: GroundTruth, gap: float) -> dict[str, f
     }
 
 
+@njit(cache=True)
+def _beam_kernel(ox, oy, angles, ranges, range_max, boxes, tol):
+    """Per beam: does its free part cross a box, and is its hit within tol of a box."""
+    n = angles.shape[0]
+    crossing = np.zeros(n, dtype=np.bool_)
+    explained = np.zeros(n, dtype=np.bool_)
+    hit = np.zeros(n, dtype=np.bool_)
+    for k in range(n):
+        r = ranges[k]
+        hit[k] = np.isfinite(r) and r <= range_max
+        free = r - tol if hit[k] else range_max
+        dx, dy = np.cos(angles[k]), np.sin(angles[k])
+        hx, hy = ox + r * dx, oy + r * dy
+        for b in range(boxes.shape[0]):
+            x0, y0, x1, y1 = boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]
+            if hit[k] and not explained[k]:
+                ex = max(x0 - hx, 0.0, hx - x1)
+                ey = max(y0 - hy, 0.0, hy - y1)
+                if ex * ex + ey * ey <= tol * tol:
+                    explained[k] = True
+            if crossing[k] or free <= 0:
+                continue
+            if dx != 0.0:
+                t1, t2 = (x0 - ox) / dx, (x1 - ox) / dx
+                tin, tout = min(t1, t2), max(t1, t2)
+            elif x0 <= ox <= x1:
+                tin, tout = -np.inf, np.inf
+            else:
+                continue
+            if dy != 0.0:
+                t1, t2 = (y0 - oy) / dy, (y1 - oy) / dy
+                tin, tout = max(tin, min(t1, t2)), min(tout, max(t1, t2))
+            elif not y0 <= oy <= y1:
+                continue
+            if tin <= tout and tout >= 0.0 and max(tin, 0.0) < free:
+                crossing[k] = True
+    return crossing, explained, hit
+
+
 def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float) -> dict[str, float]:
     """Ground-truth-free: beams whose free part crosses F, and hits that F explains.
 
@@ -317,15 +354,10 @@ def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float) -> di
     range for a no-return beam.
     """
     fars = np.ascontiguousarray(fars, dtype=np.float64).reshape(-1, 4)
-    r = scan.ranges_m
-    hit = np.isfinite(r) & (r <= scan.range_max)
-    free_len = np.where(hit, r - tol, scan.range_max)
-    a = sensor.theta + scan.angles_rad
-    d = np.stack([np.cos(a), np.sin(a)], 1)
-    origins = np.broadcast_to(np.array([sensor.x, sensor.y]), d.shape)
-    crossing = cast_rays(origins[:1], a[None, :], fars, _NO_WALLS, np.inf)[0] < free_len
-    usable = free_len > 0
+    r = np.ascontiguousarray(scan.ranges_m, dtype=np.float64)
+    crossing, explained, hit = _beam_kernel(sensor.x, sensor.y, sensor.theta + scan.angles_rad,
+                                            r, scan.range_max, fars, tol)
+    usable = np.where(hit, r - tol, scan.range_max) > 0
     contradiction = float(crossing[usable].mean()) if usable.any() else float("nan")
-    pts = np.ascontiguousarray(origins[hit] + r[hit, None] * d[hit])
-    coverage = float(points_near_boxes(pts, fars, tol).mean()) if hit.any() else float("nan")
+    coverage = float(explained[hit].mean()) if hit.any() else float("nan")
     return {"beam_contradiction": contradiction, "hit_coverage": coverage}

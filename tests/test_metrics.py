@@ -1,0 +1,74 @@
+"""Metric kernels against their plain definitions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pafart_tools.geometry import ray_box_distance
+from pafart_tools.metrics import (
+    GroundTruth,
+    beam_metrics,
+    phantom_count,
+    point_box_distances,
+    points_near_boxes,
+)
+from pafart_tools.types import Pose2D, Scan, WorldUpdate
+
+
+def test_points_near_boxes_equals_all_pairs() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        points = rng.uniform(-1, 8, (2000, 2))
+        corner = rng.uniform(0, 7, (80, 2))
+        boxes = np.column_stack([corner, corner + rng.uniform(0, 0.6, (80, 2))])
+        expected = point_box_distances(points, boxes) <= 0.05
+        brute = np.array([min(math.hypot(max(b[0] - p[0], 0, p[0] - b[2]),
+                                         max(b[1] - p[1], 0, p[1] - b[3])) for b in boxes)
+                          <= 0.05 for p in points[:200]])
+        assert np.array_equal(points_near_boxes(points, boxes, 0.05), expected)
+        assert np.array_equal(expected[:200], brute)
+
+
+def test_beam_kernel_equals_its_definition() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        n = 90
+        r = np.where(rng.random(n) < 0.3, np.inf, rng.uniform(0.1, 4, n))
+        scan = Scan(0, r, -math.pi, 2 * math.pi / n, 0.0, 4.0, "laser")
+        pose = Pose2D(0.2, 0.1, 0.5)
+        corner = rng.uniform(-3, 3, (30, 2))
+        fars = np.column_stack([corner, corner + rng.uniform(0, 0.6, (30, 2))])
+        a = pose.theta + scan.angles_rad
+        d = np.stack([np.cos(a), np.sin(a)], 1)
+        o = np.broadcast_to([pose.x, pose.y], d.shape)
+        hit = np.isfinite(r) & (r <= 4.0)
+        free = np.where(hit, r - 0.05, 4.0)
+        crossing = ray_box_distance(o, d, fars) < free
+        points = np.ascontiguousarray(o[hit] + r[hit, None] * d[hit])
+        expected = {"beam_contradiction": crossing[free > 0].mean(),
+                    "hit_coverage": points_near_boxes(points, fars, 0.05).mean()}
+        assert beam_metrics(fars, scan, pose, 0.05) == expected
+
+
+def test_phantoms_are_fars_far_from_everything() -> None:
+    bounds = (0.0, 0.0, 5.0, 5.0)
+    obstacles = np.array([[1.0, 1.0, 2.0, 2.0]])
+    fars = np.array([[2.01, 1.2, 2.1, 1.3],   # touching the obstacle (within tol)
+                     [0.0, 3.0, 0.03, 3.5],   # on the west wall
+                     [3.0, 3.0, 3.2, 3.2]])   # in free space: a phantom
+    assert phantom_count(fars, obstacles, bounds, 0.05) == 1
+
+
+def test_ground_truth_files_points_by_surface_and_forgets_readded_ids() -> None:
+    truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
+    truth.apply(WorldUpdate(0, {"box": (2.0, 1.5, 3.0, 3.5)}, ()))
+    scan = Scan(0, np.array([1.0, 1.0, np.inf]), -0.01, 0.01, 0.0, 4.0, "laser")
+    truth.observe(scan, Pose2D(1.0, 2.5, 0.0))
+    assert len(truth.surface_points("present")) == 2
+    truth.apply(WorldUpdate(1, {}, ("box",)))
+    assert len(truth.surface_points("present")) == 0
+    assert np.allclose(truth.surface_points("removed")[:, 0], 2.0, atol=0.01)
+    truth.apply(WorldUpdate(2, {"box": (2.0, 1.5, 3.0, 3.5)}, ()))
+    assert len(truth.surface_points("present")) == 0 == len(truth.surface_points("removed"))
