@@ -27,16 +27,20 @@ def cli() -> None:
     record   scenario.toml -> log.mcap   (built-in simulator)
     info     describe a log
     replay   log.mcap -> results bundle (map learning + metrics)
+    report   bundle(s) -> HTML + PNG report
+    compare  base new -> pass / fail on map quality (exit 0 / 1)
+    demo     record, replay and report the paper's Experiment 2
     """
 
 
 def _register() -> None:
     from .record import info_command, record_command
     from .replay import replay_command
+    from .report import compare_command, demo_command, report_command
 
-    cli.add_command(record_command)
-    cli.add_command(info_command)
-    cli.add_command(replay_command)
+    for command in (record_command, info_command, replay_command, report_command,
+                    compare_command, demo_command):
+        cli.add_command(command)
 
 
 _register()

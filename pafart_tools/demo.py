@@ -1,0 +1,34 @@
+"""`demo`: the main job on the built-in default — record Experiment 2, replay it with every
+model, and write the report."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from .mapping import MODELS
+from .record import record
+from .replay import replay
+from .report import ReportResult, build_report
+from .scenarios import builtin_scenarios
+
+__all__ = ["DEMO_SCENARIO", "run_demo"]
+
+DEMO_SCENARIO = "exp2-object-removed"
+
+
+def run_demo(output: str | Path, progress: Callable[[str], None] | None = None,
+             scenario: str = DEMO_SCENARIO) -> ReportResult:
+    """Write ``log.mcap``, one bundle per model and ``report.html`` into ``output``."""
+    say = progress or (lambda message: None)
+    output = Path(output)
+    output.mkdir(parents=True, exist_ok=True)
+    log = output / f"{scenario}.mcap"
+    say(f"recording {scenario} -> {log}")
+    record(builtin_scenarios()[scenario], log)
+    bundles = []
+    for model in MODELS:
+        say(f"replaying with {model}")
+        bundles.append(replay(log, output / f"{scenario}-{model}", model=model).path)
+    say("drawing the report")
+    return build_report(bundles, output / "report.html", output / "table.md")

@@ -1,0 +1,86 @@
+"""Figures: each function draws into an axis it is given (evo's ``plot.traj(ax, ...)`` style)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.patches import Rectangle
+
+from ..bundle import Bundle
+from .scene import TrialScene
+
+__all__ = ["draw_scene", "draw_timeseries"]
+
+TIMESERIES = [
+    ("false_occupied_area", "false occupied area (m²)"),
+    ("phantom_fars", "phantom FARs"),
+    (("preservation", "rejection"), "preservation / rejection"),
+    ("n_categories", "categories (FARs or cells)"),
+]
+
+
+def _box(ax: Axes, rect, **style) -> None:
+    x0, y0, x1, y1 = rect
+    ax.add_patch(Rectangle((x0, y0), max(x1 - x0, 1e-3), max(y1 - y0, 1e-3), **style))
+
+
+def draw_scene(ax: Axes, scene: TrialScene, bounds, gap: float, title: str = "") -> None:
+    """World (removed obstacles dashed), FARs with their security border gap, points, path."""
+    x0, y0, x1, y1 = bounds
+    _box(ax, bounds, fill=False, ec="0.2", lw=1.5)
+    for rect in scene.present.values():
+        _box(ax, rect, fc="0.75", ec="0.35", lw=0.8)
+    for rect in scene.removed.values():
+        _box(ax, rect, fill=False, ec="0.35", lw=1.0, ls="--")
+    for rect in scene.fars:
+        _box(ax, rect, fc="tab:red", ec="tab:red", alpha=0.55, lw=0.6)
+        if gap > 0:
+            r = np.asarray(rect) + np.array([-gap, -gap, gap, gap])
+            _box(ax, r, fill=False, ec="tab:red", lw=0.5, ls=":", alpha=0.8)
+    if len(scene.points):
+        ax.plot(scene.points[:, 0], scene.points[:, 1], ".", ms=0.8, color="tab:blue",
+                alpha=0.5, rasterized=True)
+    if len(scene.path):
+        ax.plot(scene.path[:, 0], scene.path[:, 1], "-", lw=1.0, color="black")
+    if scene.start is not None:
+        ax.plot(scene.start[0], scene.start[1], "o", color="tab:green", ms=6)
+    if scene.goal is not None:
+        _box(ax, scene.goal, fc="tab:green", alpha=0.25, ec="tab:green")
+    pad = 0.3
+    ax.set_xlim(x0 - pad, x1 + pad)
+    ax.set_ylim(y0 - pad, y1 + pad)
+    ax.set_aspect("equal")
+    ax.set_title(title, fontsize=9)
+    ax.tick_params(labelsize=7)
+
+
+def draw_timeseries(axes: Sequence[Axes], bundles: Sequence[Bundle]) -> None:
+    """The metric curves of several bundles of one log, world changes marked."""
+    for ax, (key, label) in zip(axes, TIMESERIES, strict=True):
+        keys = key if isinstance(key, tuple) else (key,)
+        for bundle in bundles:
+            t = np.array([row["t"] for row in bundle.timeseries], dtype=float)
+            for k, style in zip(keys, ("-", "--"), strict=False):
+                y = np.array([_num(row.get(k)) for row in bundle.timeseries], dtype=float)
+                name = bundle.info.get("model", "?") + (f" {k}" if len(keys) > 1 else "")
+                ax.plot(t, y, style, lw=1.2, label=name)
+        changes = [row["t"] for row in bundles[0].timeseries if row.get("event") ==
+                   "world_change"] if bundles else []
+        for t in changes:
+            ax.axvline(t, color="0.4", lw=0.8, ls=":")
+        ax.set_ylabel(label, fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="upper left")
+    axes[-1].set_xlabel("log time (s); dotted: world changes", fontsize=8)
+
+
+def _num(value) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        return math.nan
+    return out

@@ -1,0 +1,134 @@
+"""What a report draws, per trial: the true world, the FARs at trial end, the sensor points and
+the robot's path. The world, points and path come from the bundle's log; the FARs from the
+bundle's map.mcap snapshot at the trial's end."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..bundle import Bundle, BundleError
+from ..logio import codecs, open_log
+from ..perception import sensor_pose
+from ..types import Event, Pose2D, Step, WorldUpdate
+
+__all__ = ["TrialScene", "load_scenes", "map_snapshots"]
+
+_MAX_POINTS = 20_000
+
+
+@dataclass
+class TrialScene:
+    trial: int
+    t_start: float
+    t_end: float
+    start: tuple[float, float, float] | None
+    goal: tuple[float, float, float, float] | None
+    present: dict[str, tuple] = field(default_factory=dict)
+    removed: dict[str, tuple] = field(default_factory=dict)
+    path: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    points: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    fars: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))
+
+
+def map_snapshots(bundle_path: Path) -> dict[int, np.ndarray]:
+    """stamp_ns -> (N, 4) map boxes, from the bundle's /map/fars TRIANGLE_LIST snapshots."""
+    from mcap.reader import make_reader
+
+    path = bundle_path / "map.mcap"
+    if not path.exists():
+        return {}
+    out = {}
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=["/map/fars"]):
+            markers = codecs.typestore().deserialize_cdr(
+                message.data, "visualization_msgs/msg/MarkerArray").markers
+            vertices = np.array([(p.x, p.y) for p in markers[0].points]).reshape(-1, 6, 2)
+            out[message.log_time] = np.concatenate([vertices[:, 0], vertices[:, 2]], axis=1) \
+                if len(vertices) else np.empty((0, 4))
+    return out
+
+
+def _log_path(bundle: Bundle) -> Path:
+    log = Path(bundle.info.get("log", ""))
+    for candidate in (log, bundle.path / log.name, bundle.path.parent / log.name):
+        if candidate.is_file():
+            return candidate
+    raise BundleError(f"{bundle.path}: its log {log} is not found (looked beside the bundle too)")
+
+
+def load_scenes(bundle: Bundle) -> list[TrialScene]:
+    """One scene per trial of the bundle's log (the whole log as one scene without trials)."""
+    pose_kind = bundle.info.get("pose", "odom")
+    snapshots = map_snapshots(bundle.path)
+    scenes: list[TrialScene] = []
+    present: dict[str, tuple] = {}
+    removed: dict[str, tuple] = {}
+    current: TrialScene | None = None
+    path: list[tuple[float, float]] = []
+    points: list[np.ndarray] = []
+
+    def close(stamp_ns: int) -> None:
+        nonlocal path, points
+        if current is None:
+            return
+        current.t_end = stamp_ns / 1e9
+        current.present, current.removed = dict(present), dict(removed)
+        current.path = np.array(path).reshape(-1, 2)
+        pts = np.concatenate(points) if points else np.empty((0, 2))
+        step = max(1, len(pts) // _MAX_POINTS)
+        current.points = pts[::step]
+        if snapshots:
+            stamps = np.array(sorted(snapshots))
+            at = stamps[np.searchsorted(stamps, stamp_ns, side="right") - 1] \
+                if stamps[0] <= stamp_ns else stamps[0]
+            current.fars = snapshots[int(at)]
+        scenes.append(current)
+        path, points = [], []
+
+    with open_log(_log_path(bundle)) as log:
+        mount = Pose2D(*(log.metadata.get("laser") or {}).get("mount", (0.0, 0.0, 0.0)))
+        last = 0
+        for record in log.records():
+            last = record.stamp_ns
+            if isinstance(record, WorldUpdate):
+                for oid in record.removed:
+                    if oid in present:
+                        removed[oid] = present.pop(oid)
+                present.update(record.added)
+                for oid in record.added:
+                    removed.pop(oid, None)
+            elif isinstance(record, Event):
+                if record.kind == "trial_start":
+                    close(record.stamp_ns)
+                    removed = {}
+                    d = record.data
+                    current = TrialScene(int(d.get("trial", len(scenes))), record.stamp_ns / 1e9,
+                                         record.stamp_ns / 1e9,
+                                         tuple(d["start"]) if d.get("start") else None,
+                                         tuple(d["goal"]) if d.get("goal") else None)
+                elif record.kind == "trial_end":
+                    close(record.stamp_ns)
+                    current = None
+            elif isinstance(record, Step):
+                if current is None:
+                    current = TrialScene(len(scenes), record.stamp_ns / 1e9,
+                                         record.stamp_ns / 1e9, None, None)
+                robot = (record.truth if pose_kind == "truth" else record.odom) or \
+                    record.odom or record.truth
+                if robot is None:
+                    continue
+                path.append((robot.x, robot.y))
+                for scan, where in ((record.laser, sensor_pose(robot, mount)),
+                                    (record.ir, robot)):
+                    if scan is None:
+                        continue
+                    ok = np.isfinite(scan.ranges_m) & (scan.ranges_m <= scan.range_max)
+                    a = where.theta + scan.angles_rad[ok]
+                    r = scan.ranges_m[ok]
+                    points.append(np.stack([where.x + r * np.cos(a), where.y + r * np.sin(a)],
+                                           1))
+        close(last)
+    return scenes
