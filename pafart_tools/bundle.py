@@ -63,6 +63,7 @@ class BundleBuilder:
         if self.target.exists() and not self.target.is_dir():
             raise BundleError(f"{self.target}: exists and is not a bundle directory")
         try:
+            parent.mkdir(parents=True, exist_ok=True)
             self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", suffix=".partial",
                                              dir=parent))
         except OSError as exc:

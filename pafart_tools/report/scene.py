@@ -42,7 +42,7 @@ def map_snapshots(bundle_path: Path) -> dict[int, np.ndarray]:
         return {}
     out = {}
     with open(path, "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(topics=["/map/fars"]):
+        for _, _, message in make_reader(f).iter_messages(topics=["/map/fars"]):
             markers = codecs.typestore().deserialize_cdr(
                 message.data, "visualization_msgs/msg/MarkerArray").markers
             vertices = np.array([(p.x, p.y) for p in markers[0].points]).reshape(-1, 6, 2)
