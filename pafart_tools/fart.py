@@ -258,9 +258,13 @@ class PAFARTNA:
         """Present one input x in [0, 1]^M; return the category it became associated with."""
         return int(self.learn_many(self._check_point(x)[None, :])[0])
 
-    def learn_many(self, inputs: np.ndarray) -> np.ndarray:
-        """Present the rows of ``inputs`` in order; result for result the same as ``learn``."""
-        x = self._check_points(inputs)
+    def learn_many(self, inputs: np.ndarray, *, check: bool = True) -> np.ndarray:
+        """Present the rows of ``inputs`` in order; result for result the same as ``learn``.
+
+        ``check=False`` skips the input validation for callers whose points are already a
+        C-contiguous float64 (n, M) array inside [0, 1]^M (the map learner's are).
+        """
+        x = self._check_points(inputs) if check else inputs
         labels = np.empty(x.shape[0], dtype=np.int64)
         if self.index:
             done = 0

@@ -29,7 +29,7 @@ from .perception import (
     SPLIT,
     PerceptionParams,
     removal_decisions,
-    scan_points,
+    scan_points_unit,
     sensor_pose,
 )
 from .types import Pose2D, Step
@@ -136,6 +136,7 @@ class MapLearner:
         self.points_learned = 0
         self.points_dropped = 0
         self.scans = 0
+        self._perception = self.params.perception
         if model == "grid":
             self._grid = _Grid(self.scaling, self.params)
         else:
@@ -160,7 +161,9 @@ class MapLearner:
         if self.model == "grid":
             return self._grid.rects()
         if self._rects is None:
-            self._rects = self.scaling.rects_to_world(self.net.rectangles())
+            net, s = self.net, self.scaling
+            self._rects = _world_boxes(net.weights, net.n_categories, s.origin[0],
+                                       s.origin[1], s.scale)
         return self._rects
 
     def model_bytes(self) -> int:
@@ -201,24 +204,25 @@ class MapLearner:
         return self._learn(np.concatenate(chunks)) if chunks else []
 
     def _points(self, step: Step, pose: Pose2D, laser: Pose2D) -> np.ndarray:
-        perception = self.params.perception
+        """The step's laser and IR points in FART space; points outside it are counted."""
+        perception, origin, scale = self._perception, self.scaling.origin, self.scaling.scale
         parts = []
         if step.laser is not None:
-            parts.append(scan_points(step.laser, laser, perception))
+            parts.append(scan_points_unit(step.laser, laser, perception, origin, scale))
         if step.ir is not None and self.params.use_ir:
-            parts.append(scan_points(step.ir, sensor_pose(pose, self.ir_mount), perception))
-        world = np.concatenate(parts) if len(parts) > 1 else parts[0] if parts else \
-            np.empty((0, 2))
-        unit = self.scaling.to_unit(world)
-        inside = np.all((unit >= 0.0) & (unit <= 1.0), axis=1)
-        self.points_dropped += int(len(unit) - inside.sum())
-        return unit[inside]
+            parts.append(scan_points_unit(step.ir, sensor_pose(pose, self.ir_mount), perception,
+                                          origin, scale))
+        for _, dropped in parts:
+            self.points_dropped += dropped
+        if len(parts) == 1:
+            return parts[0][0]
+        return np.concatenate([p for p, _ in parts]) if parts else np.empty((0, 2))
 
     def _learn(self, unit_points: np.ndarray) -> list[MapEvent]:
         net = self.net
         n_before = net.n_categories
         before = net.weights.copy()
-        net.learn_many(unit_points)
+        net.learn_many(unit_points, check=False)
         self.points_learned += len(unit_points)
         touched = np.flatnonzero((net.weights[:n_before] != before).any(axis=1))
         if len(touched) or net.n_categories > n_before:
@@ -239,7 +243,7 @@ class MapLearner:
         if self.net.n_categories == 0:
             return []
         rects = self.rects()
-        decisions = removal_decisions(rects, step.laser, laser, self.params.perception)
+        decisions = removal_decisions(rects, step.laser, laser, self._perception)
         events: list[MapEvent] = []
         # Highest index first, so that eq. (6) only ever moves categories already decided.
         for d in sorted(decisions, key=lambda d: -d.index):
@@ -269,6 +273,21 @@ class MapLearner:
         else:
             self.far_ids[j] = self.far_ids[-1]
             self.far_ids.pop()
+
+
+@njit(cache=True)
+def _world_boxes(w, n, ox, oy, scale):
+    """World boxes (x0, y0, x1, y1) of the first n complement-coded 2-D categories.
+
+    The same numbers as ``Scaling.rects_to_world(PAFARTNA.rectangles())``: v = max(1 − v^c, u).
+    """
+    out = np.empty((n, 4))
+    for j in range(n):
+        u0, u1 = w[j, 0], w[j, 1]
+        v0, v1 = max(1.0 - w[j, 2], u0), max(1.0 - w[j, 3], u1)
+        out[j, 0], out[j, 1] = u0 / scale + ox, u1 / scale + oy
+        out[j, 2], out[j, 3] = v0 / scale + ox, v1 / scale + oy
+    return out
 
 
 # ---- occupancy grid baseline -----------------------------------------------------------------

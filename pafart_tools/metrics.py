@@ -164,23 +164,25 @@ def false_occupied_area(fars: np.ndarray, obstacles: np.ndarray, bounds, gap: fl
 
 def phantom_count(fars: np.ndarray, obstacles: np.ndarray, bounds, tol: float) -> int:
     """FARs farther than tol from every true obstacle and from the boundary walls."""
-    fars = np.asarray(fars, dtype=np.float64).reshape(-1, 4)
-    if len(fars) == 0:
-        return 0
-    obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 4)
-    x0, y0, x1, y1 = bounds
-    wall = np.minimum.reduce([fars[:, 0] - x0, fars[:, 1] - y0, x1 - fars[:, 2],
-                              y1 - fars[:, 3]])
-    near = wall <= tol
-    if len(obstacles):
-        dx = np.maximum.reduce([obstacles[None, :, 0] - fars[:, None, 2],
-                                fars[:, None, 0] - obstacles[None, :, 2],
-                                np.zeros((len(fars), len(obstacles)))])
-        dy = np.maximum.reduce([obstacles[None, :, 1] - fars[:, None, 3],
-                                fars[:, None, 1] - obstacles[None, :, 3],
-                                np.zeros((len(fars), len(obstacles)))])
-        near |= (np.hypot(dx, dy) <= tol).any(axis=1)
-    return int((~near).sum())
+    fars = np.ascontiguousarray(fars, dtype=np.float64).reshape(-1, 4)
+    obstacles = np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 4)
+    return int(_phantoms(fars, obstacles, np.asarray(bounds, dtype=np.float64), tol))
+
+
+@njit(cache=True)
+def _phantoms(fars, obstacles, bounds, tol):
+    count = 0
+    for j in range(fars.shape[0]):
+        x0, y0, x1, y1 = fars[j, 0], fars[j, 1], fars[j, 2], fars[j, 3]
+        near = min(x0 - bounds[0], y0 - bounds[1], bounds[2] - x1, bounds[3] - y1) <= tol
+        for k in range(obstacles.shape[0]):
+            if near:
+                break
+            dx = max(obstacles[k, 0] - x1, x0 - obstacles[k, 2], 0.0)
+            dy = max(obstacles[k, 1] - y1, y0 - obstacles[k, 3], 0.0)
+            near = dx * dx + dy * dy <= tol * tol
+        count += not near
+    return count
 
 
 _CELL_BITS = 24

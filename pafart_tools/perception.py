@@ -102,6 +102,26 @@ def scan_points(scan: Scan, sensor: Pose2D, params: PerceptionParams,
                         params.filter_distance)
 
 
+def scan_points_unit(scan: Scan, sensor: Pose2D, params: PerceptionParams, origin: np.ndarray,
+                     scale: float) -> tuple[np.ndarray, int]:
+    """``scan_points`` mapped into FART space (``(p − origin)·scale``): the points inside
+    [0, 1]^2 and how many fell outside."""
+    points = scan_points(scan, sensor, params)
+    return _to_unit(points, origin[0], origin[1], scale)
+
+
+@njit(cache=True)
+def _to_unit(points, ox, oy, scale):
+    out = np.empty_like(points)
+    n = 0
+    for k in range(points.shape[0]):
+        u, v = (points[k, 0] - ox) * scale, (points[k, 1] - oy) * scale
+        if 0.0 <= u <= 1.0 and 0.0 <= v <= 1.0:
+            out[n, 0], out[n, 1] = u, v
+            n += 1
+    return out[:n], points.shape[0] - n
+
+
 @njit(cache=True)
 def _scan_points(ranges, angle_min, increment, sx, sy, stheta, min_range, limit, median,
                  isolated, filter_distance):

@@ -309,3 +309,12 @@ def test_unknown_setting_lists_the_valid_ones() -> None:
 
     with pytest.raises(ConfigError, match="unknown parameter; valid: max_far_size, rho"):
         parse_settings(["colour=red"])
+
+
+def test_world_boxes_equal_the_scaled_rectangles() -> None:
+    rng = np.random.default_rng(2)
+    learner = MapLearner("pafartna", (0.0, 0.0, 7.2, 7.0))
+    learner.net.learn_many(rng.random((3000, 2)))
+    learner._rects = None
+    expected = learner.scaling.rects_to_world(learner.net.rectangles())
+    assert np.array_equal(learner.rects(), expected)

@@ -291,10 +291,11 @@ def encode_triangle_marker(stamp_ns: int, frame_id: str, ns: str, marker_id: int
 def box_triangles(rects: np.ndarray, z: float = 0.0) -> np.ndarray:
     """Two triangles per box (x0, y0, x1, y1): (6·N, 3) vertices."""
     r = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
-    x0, y0, x1, y1 = r[:, 0], r[:, 1], r[:, 2], r[:, 3]
-    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y0), (x1, y1), (x0, y1)]
-    xy = np.stack([np.stack(c, -1) for c in corners], 1).reshape(-1, 2)
-    return np.column_stack([xy, np.full(len(xy), z)])
+    out = np.full((len(r), 6, 3), z)
+    for k, (ix, iy) in enumerate(((0, 1), (2, 1), (2, 3), (0, 1), (2, 3), (0, 3))):
+        out[:, k, 0] = r[:, ix]
+        out[:, k, 1] = r[:, iy]
+    return out.reshape(-1, 3)
 
 
 # ---- schemas and cold types -----------------------------------------------------------------
