@@ -25,6 +25,7 @@ def cli() -> None:
 
     \b
     record   scenario.toml -> log.mcap   (built-in simulator)
+    import   CARMEN log or ROS bag -> log.mcap
     info     describe a log
     replay   log.mcap -> results bundle (map learning + metrics)
     report   bundle(s) -> HTML + PNG report
@@ -34,12 +35,13 @@ def cli() -> None:
 
 
 def _register() -> None:
+    from .importing import import_group
     from .record import info_command, record_command
     from .replay import replay_command
     from .report import compare_command, demo_command, report_command
 
-    for command in (record_command, info_command, replay_command, report_command,
-                    compare_command, demo_command):
+    for command in (record_command, import_group, info_command, replay_command,
+                    report_command, compare_command, demo_command):
         cli.add_command(command)
 
 

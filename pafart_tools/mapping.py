@@ -56,6 +56,7 @@ class LearnerParams:
     removal_margin: float = 0.05
     min_cut: float = 0.01
     sector_deg: float = 30.0
+    perceptual_range: float = 8.0  # m: how far removal perception trusts the laser
     grid_resolution: float = 0.05
     grid_hit: float = 0.7
     grid_miss: float = 0.4
@@ -70,6 +71,7 @@ class LearnerParams:
             "margin": self.margin >= 0, "min_range": self.min_range >= 0,
             "filter_distance": self.filter_distance > 0, "removal_margin": self.removal_margin >= 0,
             "min_cut": self.min_cut >= 0, "sector_deg": 0 < self.sector_deg <= 180,
+            "perceptual_range": self.perceptual_range > 0,
             "grid_resolution": self.grid_resolution > 0,
             "rho": self.rho < 0 or 0 <= self.rho <= 1,
         }
@@ -84,7 +86,7 @@ class LearnerParams:
     def perception(self) -> PerceptionParams:
         return PerceptionParams(self.min_range, self.filter_isolated, self.filter_median,
                                 self.filter_distance, self.removal_margin, self.min_cut,
-                                self.sector_deg)
+                                self.sector_deg, self.perceptual_range)
 
 
 def parse_settings(settings: Iterable[str], base: LearnerParams | None = None) -> LearnerParams:

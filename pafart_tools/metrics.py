@@ -320,7 +320,7 @@ def _beam_kernel(ox, oy, angles, ranges, range_max, boxes, tol):
     for k in range(n):
         r = ranges[k]
         hit[k] = np.isfinite(r) and r <= range_max
-        free = r - tol if hit[k] else range_max
+        free = r - tol if hit[k] else 0.0  # no-return beams are not judged
         dx, dy = np.cos(angles[k]), np.sin(angles[k])
         hx, hy = ox + r * dx, oy + r * dy
         for b in range(boxes.shape[0]):
@@ -352,14 +352,14 @@ def _beam_kernel(ox, oy, angles, ranges, range_max, boxes, tol):
 def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float) -> dict[str, float]:
     """Ground-truth-free: beams whose free part crosses F, and hits that F explains.
 
-    A beam's free part runs from the sensor to ``tol`` short of its return, or to the maximum
-    range for a no-return beam.
+    A beam's free part runs from the sensor to ``tol`` short of its return; no-return beams
+    are left out (how far they saw is not known).
     """
     fars = np.ascontiguousarray(fars, dtype=np.float64).reshape(-1, 4)
     r = np.ascontiguousarray(scan.ranges_m, dtype=np.float64)
     crossing, explained, hit = _beam_kernel(sensor.x, sensor.y, sensor.theta + scan.angles_rad,
                                             r, scan.range_max, fars, tol)
-    usable = np.where(hit, r - tol, scan.range_max) > 0
+    usable = hit & (r - tol > 0)
     contradiction = float(crossing[usable].mean()) if usable.any() else float("nan")
     coverage = float(explained[hit].mean()) if hit.any() else float("nan")
     return {"beam_contradiction": contradiction, "hit_coverage": coverage}

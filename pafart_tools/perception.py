@@ -15,7 +15,9 @@ Two jobs, both per scan:
 Choices the paper leaves open, kept as parameters (``PerceptionParams``):
 
 * A wide laser is cut into sectors of at most ``sector_deg`` (the paper's 30°), each its own
-  triangle A with the beams inside it.
+  triangle A with the beams inside it; A reaches ``perceptual_range`` (default 8 m) or the
+  laser's maximum range, whichever is shorter, so the no-returns of a long-range laser (80 m
+  for the SICK of the Intel log) do not clear the map tens of metres away.
 * Γ's radius is the FAR's farthest corner plus ``removal_margin``, so that the noisy returns of
   the object the FAR stands for still fall inside Γ.
 * P0 is analysed only when at least ``min_cut`` wide, and a remainder thinner than ``min_cut``
@@ -71,6 +73,7 @@ class PerceptionParams:
     removal_margin: float = 0.05
     min_cut: float = 0.01
     sector_deg: float = 30.0
+    perceptual_range: float = 8.0
 
 
 class RemovalDecision(NamedTuple):
@@ -338,12 +341,13 @@ def removal_decisions(rects: np.ndarray, scan: Scan, sensor: Pose2D,
     if len(rects) == 0 or not len(sectors):
         return []
     # Returns closer than min_range are unreliable, not free space: they count as occluders.
-    ranges = np.where(scan.ranges_m < params.min_range, 0.0, scan.ranges_m)
+    ranges = np.where(scan.ranges_m < max(params.min_range, scan.range_min), 0.0, scan.ranges_m)
     ranges = np.where(np.isnan(ranges), 0.0, ranges)
     actions = np.zeros(len(rects), dtype=np.int64)
     out = np.zeros((len(rects), 2, 4))
     _analyse(rects, sectors, sensor.x, sensor.y, sensor.theta,
-             scan.angles_rad, ranges, scan.range_max, abs(scan.angle_increment) / 2,
+             scan.angles_rad, ranges, min(scan.range_max, params.perceptual_range),
+             abs(scan.angle_increment) / 2,
              params.removal_margin, params.min_cut, actions, out)
     decisions = []
     for j in np.flatnonzero(actions):

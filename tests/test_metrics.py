@@ -47,7 +47,7 @@ def test_beam_kernel_equals_its_definition() -> None:
         free = np.where(hit, r - 0.05, 4.0)
         crossing = ray_box_distance(o, d, fars) < free
         points = np.ascontiguousarray(o[hit] + r[hit, None] * d[hit])
-        expected = {"beam_contradiction": crossing[free > 0].mean(),
+        expected = {"beam_contradiction": crossing[hit & (free > 0)].mean(),
                     "hit_coverage": points_near_boxes(points, fars, 0.05).mean()}
         assert beam_metrics(fars, scan, pose, 0.05) == expected
 

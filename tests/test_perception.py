@@ -143,7 +143,7 @@ def _scan(ranges, aperture_deg: float = 30.0, max_range: float = 2.0) -> Scan:
 
 
 ORIGIN = Pose2D(0.0, 0.0, 0.0)
-PARAMS = PerceptionParams()
+PARAMS = PerceptionParams(perceptual_range=10.0)
 
 
 def test_fig2e_far_inside_a_with_free_slice_is_pruned() -> None:
