@@ -336,15 +336,12 @@ class _Grid:
 
     def rects(self) -> np.ndarray:
         """Occupied cells merged into runs along x, one box per run (same union)."""
-        occ = self.occupied()
-        out = []
-        for j in np.flatnonzero(occ.any(axis=0)):
-            col = np.concatenate([[False], occ[:, j], [False]]).astype(np.int8)
-            change = np.flatnonzero(np.diff(col))
-            for a, b in zip(change[::2], change[1::2], strict=True):
-                out.append((self.x0 + a * self.res, self.y0 + j * self.res,
-                            self.x0 + b * self.res, self.y0 + (j + 1) * self.res))
-        return np.array(out, dtype=np.float64).reshape(-1, 4)
+        occ = self.occupied().astype(np.int8)
+        edges = np.diff(np.pad(occ, ((1, 1), (0, 0))), axis=0).T  # (ny, nx + 1)
+        rows, starts = np.nonzero(edges == 1)  # row-major: runs come out in the same order
+        _, ends = np.nonzero(edges == -1)
+        return np.column_stack([self.x0 + starts * self.res, self.y0 + rows * self.res,
+                                self.x0 + ends * self.res, self.y0 + (rows + 1) * self.res])
 
 
 @njit(cache=True)

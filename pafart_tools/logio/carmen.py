@@ -63,7 +63,7 @@ def _open_text(path: Path):
         magic = f.read(2)
     if magic == b"\x1f\x8b":
         return gzip.open(path, "rt", encoding="utf-8", errors="replace")
-    return open(path, encoding="utf-8", errors="replace")  # noqa: SIM115 - caller closes
+    return open(path, encoding="utf-8", errors="replace")
 
 
 def _stamp(text: str) -> int:

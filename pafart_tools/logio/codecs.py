@@ -24,6 +24,7 @@ __all__ = [
     "decode_laser_scan",
     "decode_odometry_pose",
     "decode_pose_stamped",
+    "decode_triangle_points",
     "encode_laser_scan",
     "encode_laser_scans",
     "encode_motion",
@@ -286,6 +287,43 @@ def encode_triangle_marker(stamp_ns: int, frame_id: str, ns: str, marker_id: int
     w.pack("I", 0)  # mesh_file.data
     w.pack("B", 0, align=1)  # mesh_use_embedded_materials
     return _HEADER + bytes(w.buf)
+
+
+def decode_triangle_points(data: bytes | memoryview) -> np.ndarray:
+    """The first marker's points of a MarkerArray as an (n, 3) array, without building one
+    Python object per point (a grid map has tens of thousands)."""
+    buf = memoryview(data)[4:]
+    at = 0
+
+    def align(n: int) -> None:
+        nonlocal at
+        at += -at % n
+
+    def skip_string() -> None:
+        nonlocal at
+        align(4)
+        (size,) = struct.unpack_from("<I", buf, at)
+        at += 4 + size
+
+    align(4)
+    (count,) = struct.unpack_from("<I", buf, at)
+    if count == 0:
+        return np.empty((0, 3))
+    at += 4 + 8  # marker count; header stamp
+    skip_string()  # frame_id
+    skip_string()  # ns
+    align(4)
+    at += 12  # id, type, action
+    align(8)
+    at += 7 * 8 + 3 * 8  # pose, scale
+    align(4)
+    at += 4 * 4 + 8 + 1  # color, lifetime, frame_locked
+    align(4)
+    (n,) = struct.unpack_from("<I", buf, at)
+    at += 4
+    if n:
+        align(8)
+    return np.frombuffer(buf, dtype="<f8", count=3 * n, offset=at).reshape(n, 3)
 
 
 def box_triangles(rects: np.ndarray, z: float = 0.0) -> np.ndarray:

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.collections import PatchCollection
 from matplotlib.patches import Rectangle
 
 from ..bundle import Bundle
@@ -27,6 +28,13 @@ def _box(ax: Axes, rect, **style) -> None:
     ax.add_patch(Rectangle((x0, y0), max(x1 - x0, 1e-3), max(y1 - y0, 1e-3), **style))
 
 
+def _boxes(rects: np.ndarray, **style) -> PatchCollection:
+    """Many boxes as one collection: thousands of grid cells draw in a blink."""
+    patches = [Rectangle((x0, y0), max(x1 - x0, 1e-3), max(y1 - y0, 1e-3))
+               for x0, y0, x1, y1 in rects.tolist()]
+    return PatchCollection(patches, **style)
+
+
 def draw_scene(ax: Axes, scene: TrialScene, bounds, gap: float, title: str = "") -> None:
     """World (removed obstacles dashed), FARs with their security border gap, points, path."""
     x0, y0, x1, y1 = bounds
@@ -35,11 +43,11 @@ def draw_scene(ax: Axes, scene: TrialScene, bounds, gap: float, title: str = "")
         _box(ax, rect, fc="0.75", ec="0.35", lw=0.8)
     for rect in scene.removed.values():
         _box(ax, rect, fill=False, ec="0.35", lw=1.0, ls="--")
-    for rect in scene.fars:
-        _box(ax, rect, fc="tab:red", ec="tab:red", alpha=0.55, lw=0.6)
-        if gap > 0:
-            r = np.asarray(rect) + np.array([-gap, -gap, gap, gap])
-            _box(ax, r, fill=False, ec="tab:red", lw=0.5, ls=":", alpha=0.8)
+    fars = np.asarray(scene.fars, dtype=np.float64).reshape(-1, 4)
+    ax.add_collection(_boxes(fars, fc="tab:red", ec="tab:red", alpha=0.55, lw=0.6))
+    if gap > 0 and len(fars):
+        ax.add_collection(_boxes(fars + np.array([-gap, -gap, gap, gap]), fc="none",
+                                 ec="tab:red", lw=0.5, ls=":", alpha=0.8))
     if len(scene.points):
         ax.plot(scene.points[:, 0], scene.points[:, 1], ".", ms=0.8, color="tab:blue",
                 alpha=0.5, rasterized=True)

@@ -31,23 +31,28 @@ class TrialScene:
     path: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
     points: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
     fars: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))
+    end_ns: int = 0
 
 
-def map_snapshots(bundle_path: Path) -> dict[int, np.ndarray]:
-    """stamp_ns -> (N, 4) map boxes, from the bundle's /map/fars TRIANGLE_LIST snapshots."""
+def map_snapshots(bundle_path: Path, stamps: list[int]) -> dict[int, np.ndarray]:
+    """For each stamp, the (N, 4) map boxes of the last /map/fars snapshot at or before it
+    (or the first snapshot), reading map.mcap once and decoding only those snapshots."""
     from mcap.reader import make_reader
 
     path = bundle_path / "map.mcap"
-    if not path.exists():
+    if not path.exists() or not stamps:
         return {}
-    out = {}
+    chosen: dict[int, tuple[int, bytes]] = {}
     with open(path, "rb") as f:
         for _, _, message in make_reader(f).iter_messages(topics=["/map/fars"]):
-            markers = codecs.typestore().deserialize_cdr(
-                message.data, "visualization_msgs/msg/MarkerArray").markers
-            vertices = np.array([(p.x, p.y) for p in markers[0].points]).reshape(-1, 6, 2)
-            out[message.log_time] = np.concatenate([vertices[:, 0], vertices[:, 2]], axis=1) \
-                if len(vertices) else np.empty((0, 4))
+            for stamp in stamps:
+                best = chosen.get(stamp)
+                if best is None or (message.log_time <= stamp and message.log_time >= best[0]):
+                    chosen[stamp] = (message.log_time, message.data)
+    out = {}
+    for stamp, (_, data) in chosen.items():
+        vertices = codecs.decode_triangle_points(data)[:, :2].reshape(-1, 6, 2)
+        out[stamp] = np.concatenate([vertices[:, 0], vertices[:, 2]], axis=1)
     return out
 
 
@@ -62,7 +67,6 @@ def _log_path(bundle: Bundle) -> Path:
 def load_scenes(bundle: Bundle) -> list[TrialScene]:
     """One scene per trial of the bundle's log (the whole log as one scene without trials)."""
     pose_kind = bundle.info.get("pose", "odom")
-    snapshots = map_snapshots(bundle.path)
     scenes: list[TrialScene] = []
     present: dict[str, tuple] = {}
     removed: dict[str, tuple] = {}
@@ -80,11 +84,7 @@ def load_scenes(bundle: Bundle) -> list[TrialScene]:
         pts = np.concatenate(points) if points else np.empty((0, 2))
         step = max(1, len(pts) // _MAX_POINTS)
         current.points = pts[::step]
-        if snapshots:
-            stamps = np.array(sorted(snapshots))
-            at = stamps[np.searchsorted(stamps, stamp_ns, side="right") - 1] \
-                if stamps[0] <= stamp_ns else stamps[0]
-            current.fars = snapshots[int(at)]
+        current.end_ns = stamp_ns
         scenes.append(current)
         path, points = [], []
 
@@ -131,4 +131,8 @@ def load_scenes(bundle: Bundle) -> list[TrialScene]:
                     points.append(np.stack([where.x + r * np.cos(a), where.y + r * np.sin(a)],
                                            1))
         close(last)
+    snapshots = map_snapshots(bundle.path, [s.end_ns for s in scenes])
+    for scene in scenes:
+        if scene.end_ns in snapshots:
+            scene.fars = snapshots[scene.end_ns]
     return scenes
