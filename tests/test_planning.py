@@ -1,0 +1,175 @@
+"""Navigation foundations (navigation.md invariants 1–3) and the reference shortest path."""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pafart_tools.planning import Outcomes, Partition, minimax_costs, shortest_path_length
+from pafart_tools.planning.partition import _touch
+from pafart_tools.planning.optimal import segment_is_free
+
+BOUNDS = (0.0, 0.0, 7.2, 7.0)
+GOAL = (6.2, 6.0, 6.8, 6.6)
+
+
+def _check_partition(part: Partition, rng: np.random.Generator) -> None:
+    leaves = part.leaves()
+    area = sum((b[2] - b[0]) * (b[3] - b[1]) for b in leaves.values())
+    assert math.isclose(area, 7.2 * 7.0, rel_tol=1e-12)
+    points = np.column_stack([rng.uniform(0, 7.2, 300), rng.uniform(0, 7.0, 300)])
+    points = np.vstack([points, [[7.2, 7.0], [0.0, 0.0], [7.2, 3.3]]])
+    for x, y in points:
+        holders = [c for c, (x0, y0, x1, y1) in leaves.items()
+                   if (x0 <= x < x1 or x == x1 == 7.2) and (y0 <= y < y1 or y == y1 == 7.0)]
+        assert holders == [part.locate(x, y)]  # disjoint, covering, and locate agrees
+    for c in leaves:
+        brute = {o for o in leaves if o != c and _touch(leaves[c], leaves[o])}
+        assert part.neighbours(c) == brute
+        assert all(c in part.neighbours(o) for o in brute)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), ops=st.lists(st.booleans(), min_size=1, max_size=60))
+def test_partition_tiles_and_neighbours_after_splits_and_merges(seed: int, ops: list) -> None:
+    rng = np.random.default_rng(seed)
+    part = Partition(BOUNDS, GOAL)
+    assert part.box(part.goal_cell) == GOAL
+    for split in ops:
+        cells = sorted(part.leaves())
+        if split or len(cells) < 3:
+            cell = int(rng.choice(cells))
+            before = len(part)
+            part.split(cell)
+            assert len(part) == before + 1 and cell not in part
+        else:
+            pairs = [(c, part.sibling(c)) for c in cells if part.sibling(c) is not None]
+            if pairs:
+                a, b = pairs[int(rng.integers(len(pairs)))]
+                new = part.merge(a, b)
+                assert new not in cells and a not in part and b not in part
+    _check_partition(part, rng)
+
+
+def _value_iteration(cells, neighbours, outcomes, goal, cost):
+    J = dict.fromkeys(cells, math.inf)
+    J[goal] = 0.0
+    for _ in range(10 * len(cells) + 10):
+        changed = False
+        for i in cells:
+            if i == goal:
+                continue
+            best = math.inf
+            for j in neighbours(i):
+                ks = outcomes.get(i, j)
+                if i in ks:
+                    continue
+                best = min(best, max(cost(i, k) + J[k] for k in ks))
+            if best < J[i]:
+                J[i], changed = best, True
+        if not changed:
+            break
+    return J
+
+
+@settings(max_examples=100, deadline=None)
+@given(n=st.integers(2, 12), seed=st.integers(0, 2**31 - 1))
+def test_minimax_equals_value_iteration(n: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    cells = list(range(n))
+    adjacency = {c: set() for c in cells}
+    for a in cells:
+        for b in cells:
+            if a < b and rng.random() < 0.4:
+                adjacency[a].add(b)
+                adjacency[b].add(a)
+    outcomes = Outcomes()
+    for (i, js) in adjacency.items():
+        for j in js:
+            for _ in range(int(rng.integers(0, 3))):
+                outcomes.add(i, j, int(rng.choice(cells)))
+    weights = rng.uniform(0.1, 2.0, (n, n))
+
+    def cost(i, k):
+        return float(weights[i, k])
+
+    got = minimax_costs(cells, lambda c: adjacency[c], outcomes, 0, cost)
+    expected = _value_iteration(cells, lambda c: adjacency[c], outcomes, 0, cost)
+    for c in cells:
+        assert (math.isinf(got[c]) and math.isinf(expected[c])) or \
+            math.isclose(got[c], expected[c], rel_tol=1e-12)
+
+
+def test_stuck_actions_are_never_chosen() -> None:
+    outcomes = Outcomes()
+    outcomes.add(1, 0, 1)  # aiming 1 -> 0 got stuck in 1
+    J = minimax_costs([0, 1, 2], lambda c: {0: {1, 2}, 1: {0, 2}, 2: {0, 1}}[c], outcomes, 0,
+                      lambda i, k: 1.0)
+    assert J[1] == 2.0  # via cell 2, not the stuck action
+    outcomes.forget([1])
+    assert outcomes.get(1, 0) == {0}
+
+
+def _grid_dijkstra(start, goal, obstacles, bounds, radius, step=0.02):
+    """16-neighbour Dijkstra over a 2 cm lattice of free points (the cross-check)."""
+    r = radius
+    grown = np.asarray(obstacles, dtype=np.float64).reshape(-1, 4) + np.array([-r, -r, r, r])
+    x0, y0, x1, y1 = bounds
+    free_box = (x0 + r, y0 + r, x1 - r, y1 - r)
+    nx = int(round((free_box[2] - free_box[0]) / step)) + 1
+    ny = int(round((free_box[3] - free_box[1]) / step)) + 1
+    xs = free_box[0] + step * np.arange(nx)
+    ys = free_box[1] + step * np.arange(ny)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    ok = np.ones((nx, ny), dtype=bool)
+    for g in grown:
+        ok &= ~((X > g[0]) & (X < g[2]) & (Y > g[1]) & (Y < g[3]))
+    moves = [(1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2)]
+    moves += [(-a, -b) for a, b in moves]
+    s = (int(round((start[0] - xs[0]) / step)), int(round((start[1] - ys[0]) / step)))
+    t = (int(round((goal[0] - xs[0]) / step)), int(round((goal[1] - ys[0]) / step)))
+    dist = {s: 0.0}
+    heap = [(0.0, s)]
+    while heap:
+        d, (i, j) = heapq.heappop(heap)
+        if (i, j) == t:
+            return d + math.dist((xs[i], ys[j]), goal) + math.dist((xs[s[0]], ys[s[1]]), start)
+        if d > dist[i, j]:
+            continue
+        for a, b in moves:
+            u, v = i + a, j + b
+            if not (0 <= u < nx and 0 <= v < ny and ok[u, v]):
+                continue
+            if abs(a) + abs(b) == 3 and not segment_is_free((xs[i], ys[j]), (xs[u], ys[v]),
+                                                            grown, free_box):
+                continue
+            nd = d + step * math.hypot(a, b)
+            if nd < dist.get((u, v), math.inf):
+                dist[u, v] = nd
+                heapq.heappush(heap, (nd, (u, v)))
+    return math.inf
+
+
+def test_optimal_length_matches_a_fine_grid() -> None:
+    bounds = (0.0, 0.0, 3.0, 2.4)
+    obstacles = [(1.0, 0.0, 1.3, 1.6), (1.9, 0.9, 2.2, 2.4), (0.3, 1.9, 0.6, 2.1)]
+    start, goal = (0.4, 0.4), (2.7, 2.0)
+    exact = shortest_path_length(start, goal, obstacles, bounds, 0.2)
+    grid = _grid_dijkstra(start, goal, obstacles, bounds, 0.2)
+    assert exact <= grid + 1e-9
+    assert grid <= exact * 1.02
+
+
+def test_optimal_length_straight_and_blocked() -> None:
+    assert math.isclose(shortest_path_length((1, 1), (5, 1), [], BOUNDS, 0.25), 4.0)
+    wall = [(3.0, 0.0, 3.2, 7.0)]
+    assert math.isinf(shortest_path_length((1, 1), (5, 1), wall, BOUNDS, 0.25))
+    gap = [(3.0, 0.0, 3.2, 5.0)]
+    around = shortest_path_length((1, 1), (5, 1), gap, BOUNDS, 0.25)
+    corner = (3.2 + 0.25, 5.25)
+    expected = math.dist((1, 1), (2.75, 5.25)) + 0.7 + math.dist(corner, (5, 1))
+    assert math.isclose(around, expected, rel_tol=1e-12)
