@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pafart_tools.planning import Outcomes, Partition, minimax_costs, shortest_path_length
-from pafart_tools.planning.partition import _touch
 from pafart_tools.planning.optimal import segment_is_free
+from pafart_tools.planning.partition import _touch
 
 BOUNDS = (0.0, 0.0, 7.2, 7.0)
 GOAL = (6.2, 6.0, 6.8, 6.6)
@@ -120,18 +120,18 @@ def _grid_dijkstra(start, goal, obstacles, bounds, radius, step=0.02):
     grown = np.asarray(obstacles, dtype=np.float64).reshape(-1, 4) + np.array([-r, -r, r, r])
     x0, y0, x1, y1 = bounds
     free_box = (x0 + r, y0 + r, x1 - r, y1 - r)
-    nx = int(round((free_box[2] - free_box[0]) / step)) + 1
-    ny = int(round((free_box[3] - free_box[1]) / step)) + 1
+    nx = round((free_box[2] - free_box[0]) / step) + 1
+    ny = round((free_box[3] - free_box[1]) / step) + 1
     xs = free_box[0] + step * np.arange(nx)
     ys = free_box[1] + step * np.arange(ny)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
     ok = np.ones((nx, ny), dtype=bool)
     for g in grown:
-        ok &= ~((X > g[0]) & (X < g[2]) & (Y > g[1]) & (Y < g[3]))
+        ok &= ~((g[0] < X) & (g[2] > X) & (g[1] < Y) & (g[3] > Y))
     moves = [(1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2)]
     moves += [(-a, -b) for a, b in moves]
-    s = (int(round((start[0] - xs[0]) / step)), int(round((start[1] - ys[0]) / step)))
-    t = (int(round((goal[0] - xs[0]) / step)), int(round((goal[1] - ys[0]) / step)))
+    s = (round((start[0] - xs[0]) / step), round((start[1] - ys[0]) / step))
+    t = (round((goal[0] - xs[0]) / step), round((goal[1] - ys[0]) / step))
     dist = {s: 0.0}
     heap = [(0.0, s)]
     while heap:
