@@ -68,7 +68,7 @@ class StepBatch(NamedTuple):
     """
 
     stamps_ns: np.ndarray
-    truth: np.ndarray
+    truth: np.ndarray | None
     odom: np.ndarray
     laser: np.ndarray
     ir: np.ndarray
@@ -85,6 +85,6 @@ class StepBatch(NamedTuple):
                 lt._replace(stamp_ns=stamp, ranges_m=self.laser[k]),
                 it._replace(stamp_ns=stamp, ranges_m=self.ir[k]) if it is not None else None,
                 Pose2D(*self.odom[k].tolist()),
-                Pose2D(*self.truth[k].tolist()),
+                Pose2D(*self.truth[k].tolist()) if self.truth is not None else None,
             ))
         return out

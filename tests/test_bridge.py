@@ -95,7 +95,10 @@ def test_intel_log_imports_with_its_corrected_poses(tmp_path: Path) -> None:
             w = line.split()
             if w and w[0] == "FLASER":
                 n = int(w[1])
-                expected.append((float(w[2 + n]), float(w[3 + n]), float(w[4 + n])))
+                expected.append((float(w[8 + n]), float(w[2 + n]), float(w[3 + n]),
+                                 float(w[4 + n])))
+    # the log is in time order; a few FLASER lines of the file are not
+    expected = [e[1:] for e in sorted(expected, key=lambda e: e[0])]
     with open_log(out) as log:
         steps = list(log.steps())
     assert summary.scans == len(steps) == 910

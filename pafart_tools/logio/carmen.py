@@ -21,15 +21,17 @@ from __future__ import annotations
 
 import gzip
 import math
+import zlib
 from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from ..errors import LogError
-from ..types import Pose2D, Scan, Step
+from ..types import Pose2D, Scan, StepBatch
 from .writer import LogWriter
 
 __all__ = ["CarmenScan", "CarmenSummary", "import_carmen", "parse_carmen"]
@@ -68,6 +70,147 @@ def _open_text(path: Path):
 
 def _stamp(text: str) -> int:
     value = float(text)
+    if not math.isfinite(value):
+        raise ValueError("timestamp")
+    return round(value * 1e9)
+
+
+_POW10 = np.array([10.0**k for k in range(23)])
+
+
+@njit(cache=True)
+def _scan_numbers(buf, values, exact, line_of):
+    """Split ASCII ``buf`` at spaces and parse each token as a decimal number.
+
+    Clinger's fast path: with at most 15 significant digits and a power of ten up to 10^22,
+    digits·10^e (or digits/10^-e) is one correctly rounded operation, so the value equals
+    Python's ``float(token)``. A token without digits is a word (NaN); every other token gets
+    ``exact = False``, for the caller to parse with ``float``. Returns the token count.
+    """
+    n, i, size, line = 0, 0, buf.shape[0], 0
+    while i < size:
+        while i < size and (buf[i] == 32 or buf[i] == 9 or buf[i] == 10 or buf[i] == 13):
+            if buf[i] == 10:
+                line += 1
+            i += 1
+        if i >= size:
+            break
+        start = i
+        while i < size and not (buf[i] == 32 or buf[i] == 9 or buf[i] == 10 or buf[i] == 13):
+            i += 1
+        j, sign = start, 1.0
+        if buf[j] == 45 or buf[j] == 43:
+            sign = -1.0 if buf[j] == 45 else 1.0
+            j += 1
+        mantissa, digits, scale, seen, good = 0, 0, 0, False, True
+        dot = False
+        while j < i and good:
+            c = buf[j]
+            if 48 <= c <= 57:
+                seen = True
+                if mantissa == 0 and c == 48:
+                    if dot:
+                        scale -= 1
+                else:
+                    mantissa = mantissa * 10 + (c - 48)
+                    digits += 1
+                    if dot:
+                        scale -= 1
+            elif c == 46 and not dot:
+                dot = True
+            elif (c == 101 or c == 69) and seen:
+                j += 1
+                esign, e = 1, 0
+                if j < i and (buf[j] == 45 or buf[j] == 43):
+                    esign = -1 if buf[j] == 45 else 1
+                    j += 1
+                if j >= i:
+                    good = False
+                while j < i and good:
+                    if 48 <= buf[j] <= 57:
+                        e = e * 10 + (buf[j] - 48)
+                    else:
+                        good = False
+                    j += 1
+                scale += esign * e
+                break
+            else:
+                good = False
+            j += 1
+        if n < values.shape[0]:
+            line_of[n] = line
+            if not seen:  # a word (no digits): not a number
+                values[n], exact[n] = np.nan, True
+            elif not good:
+                values[n], exact[n] = np.nan, False
+            elif digits <= 15 and -22 <= scale <= 22:
+                v = float(mantissa)
+                values[n] = sign * (v * _POW10[scale] if scale >= 0 else v / _POW10[-scale])
+                exact[n] = True
+            else:
+                values[n], exact[n] = np.nan, False
+        n += 1
+    return n
+
+
+def _numbers_many(lines: list[str]) -> list[np.ndarray]:
+    """Every line's tokens as float64 (NaN for words), equal to ``float(token)``; one scan
+    over the joined text, so the per-line cost is a slice."""
+    text = "\n".join(lines)
+    raw = np.frombuffer(text.encode("ascii", "replace"), dtype=np.uint8)
+    size = raw.shape[0] // 2 + 1
+    values, exact = np.empty(size), np.empty(size, dtype=np.bool_)
+    line_of = np.empty(size, dtype=np.int64)
+    n = _scan_numbers(raw, values, exact, line_of)
+    values, exact, line_of = values[:n], exact[:n], line_of[:n]
+    if not exact.all():
+        for k in np.flatnonzero(~exact):
+            first = int(np.searchsorted(line_of, line_of[k]))
+            try:
+                values[k] = float(lines[line_of[k]].split()[k - first])
+            except ValueError:
+                values[k] = np.nan
+    cuts = np.searchsorted(line_of, np.arange(1, len(lines)))
+    return np.split(values, cuts)
+
+
+def _numbers(line: str) -> np.ndarray:
+    return _numbers_many([line])[0]
+
+
+def _parse_laser(kind: str, v: np.ndarray, max_range: float):
+    """A FLASER/RLASER/ROBOTLASER1/RAWLASER line, from its tokens as numbers."""
+    if kind in _OLD_LASERS:
+        n = int(v[1])
+        if len(v) != n + 11:
+            raise ValueError("field count")
+        x, y, th = v[2 + n : 5 + n]
+        fov = math.pi
+        if kind == "RLASER":
+            th += math.pi
+        return CarmenScan(_stamp_value(v[8 + n]), v[2 : 2 + n].copy(), -fov / 2,
+                          fov / max(n - 1, 1), max_range, Pose2D(float(x), float(y), float(th)),
+                          _OLD_LASERS[kind])
+    start, fov, res, laser_max = (float(t) for t in v[2:6])
+    n = int(v[8])
+    ranges = v[9 : 9 + n].copy()
+    if len(ranges) != n:
+        raise ValueError("field count")
+    m = int(v[9 + n])
+    rest = v[10 + n + m :]
+    limit = min(laser_max, max_range) if laser_max > 0 else max_range
+    increment = res if n < 2 else fov / (n - 1)
+    if kind == "ROBOTLASER1":
+        if len(rest) != 14:
+            raise ValueError("field count")
+        return CarmenScan(_stamp_value(rest[11]), ranges, start, increment, limit,
+                          Pose2D(*(float(t) for t in rest[0:3])), "robotlaser1")
+    if len(rest) != 3:
+        raise ValueError("field count")
+    return CarmenScan(_stamp_value(rest[0]), ranges, start, increment, limit, None, kind.lower())
+
+
+def _stamp_value(value: float) -> int:
     if not math.isfinite(value):
         raise ValueError("timestamp")
     return round(value * 1e9)
@@ -118,43 +261,58 @@ def _parse_line(words: list[str], max_range: float, summary: CarmenSummary):
     return None
 
 
+def _read_lines(path: Path) -> list[str]:
+    try:
+        with open(path, "rb") as f:
+            raw = f.read()
+        if raw[:2] == b"\x1f\x8b":
+            raw = gzip.decompress(raw)
+    except OSError as exc:
+        raise LogError(f"{path}: cannot open: {exc.strerror or exc}") from None
+    except (EOFError, gzip.BadGzipFile, zlib.error) as exc:
+        raise LogError(f"{path}: not a readable CARMEN log ({exc})") from None
+    return raw.decode("utf-8", errors="replace").splitlines()
+
+
 def parse_carmen(path: str | Path, max_range: float = DEFAULT_MAX_RANGE,
                  summary: CarmenSummary | None = None, odometry: list[str] | None = None
                  ) -> Iterator[CarmenScan | tuple]:
-    """Yield scans and ("odom", stamp_ns, pose) records in file order, streaming.
+    """Yield scans and ("odom", stamp_ns, pose) records in file order.
 
     With ``odometry`` given, ODOM lines are appended to it unparsed instead (parse them later
-    with ``parse_odometry``, only if some scan needs them).
+    with ``parse_odometry``, only if some scan needs them). The file is read whole.
     """
     path = Path(path)
     summary = summary if summary is not None else CarmenSummary()
-    try:
-        f = _open_text(path)
-    except OSError as exc:
-        raise LogError(f"{path}: cannot open: {exc.strerror or exc}") from None
-    try:
-        with f:
-            for line in f:
-                if odometry is not None and line.startswith("ODOM "):
-                    odometry.append(line)
-                    summary.odometry += 1
-                    continue
-                words = line.split()
-                if not words or words[0].startswith("#"):
-                    continue
-                try:
-                    record = _parse_line(words, max_range, summary)
-                except (ValueError, IndexError):
-                    summary.malformed += 1
-                    continue
-                if isinstance(record, CarmenScan):
-                    summary.scans += 1
-                elif record is not None:
-                    summary.odometry += 1
-                if record is not None:
-                    yield record
-    except (OSError, EOFError, gzip.BadGzipFile) as exc:
-        raise LogError(f"{path}: not a readable CARMEN log ({exc})") from None
+    lines = _read_lines(path)
+    if odometry is not None:
+        odometry += [line for line in lines if line.startswith("ODOM ")]
+        summary.odometry += len(odometry)
+        lines = [line for line in lines if not line.startswith("ODOM ")]
+    kinds = [line[: line.find(" ")] if " " in line else line.strip() for line in lines]
+    lasers = [k in _OLD_LASERS or k == "ROBOTLASER1" or k.startswith("RAWLASER") for k in kinds]
+    numbers = iter(_numbers_many([line for line, laser in zip(lines, lasers, strict=True)
+                                  if laser]))
+    for line, kind, laser in zip(lines, kinds, lasers, strict=True):
+        if not kind or kind.startswith("#"):
+            continue
+        if laser:
+            try:
+                record = _parse_laser(kind, next(numbers), max_range)
+            except (ValueError, IndexError):
+                summary.malformed += 1
+                continue
+            summary.scans += 1
+            yield record
+            continue
+        try:
+            record = _parse_line(line.split(), max_range, summary)
+        except (ValueError, IndexError):
+            summary.malformed += 1
+            continue
+        if record is not None:
+            summary.odometry += 1
+            yield record
 
 
 def parse_odometry(lines: list[str], summary: CarmenSummary) -> tuple[np.ndarray, np.ndarray]:
@@ -211,22 +369,35 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float = DEFAU
     offset = float(summary.params.get("robot_frontlaser_offset", 0.0) or 0.0)
     front = Pose2D(offset, 0.0, 0.0)
     placed: list[tuple[CarmenScan, Pose2D]] = []
-    lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
     for record in scans:
         if record.laser_pose is not None:
             lp = record.laser_pose
             c, s = math.cos(lp.theta), math.sin(lp.theta)
             robot = Pose2D(lp.x - c * offset, lp.y - s * offset, lp.theta)
-            laser = lp
         else:
             robot = _interpolate(stamps, poses, record.stamp_ns)
             if robot is None:
                 continue
-            laser = _compose(robot, front)
-        _grow_bounds(record, laser, lo, hi)
         placed.append((record, robot))
     if not placed:
         raise LogError(f"{path}: no scan has a pose (no FLASER/ROBOTLASER1 pose, no ODOM)")
+    placed.sort(key=lambda sr: sr[0].stamp_ns)
+    groups: dict[tuple, list[tuple[CarmenScan, Pose2D]]] = {}
+    for record, robot in placed:
+        key = (len(record.ranges), record.angle_min, record.angle_increment, record.max_range)
+        groups.setdefault(key, []).append((record, robot))
+    lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
+    for (_, angle_min, increment, limit), members in groups.items():
+        ranges = np.array([r.ranges for r, _ in members])
+        robots = np.array([tuple(p) for _, p in members])
+        laser = robots + np.stack([offset * np.cos(robots[:, 2]), offset * np.sin(robots[:, 2]),
+                                   np.zeros(len(robots))], 1)
+        ok = np.isfinite(ranges) & (ranges < limit)
+        a = laser[:, 2:3] + angle_min + increment * np.arange(ranges.shape[1])
+        xs = np.where(ok, laser[:, :1] + ranges * np.cos(a), laser[:, :1])
+        ys = np.where(ok, laser[:, 1:2] + ranges * np.sin(a), laser[:, 1:2])
+        lo[:] = np.minimum(lo, [xs.min(), ys.min()])
+        hi[:] = np.maximum(hi, [xs.max(), ys.max()])
     bounds = [float(lo[0] - margin), float(lo[1] - margin), float(hi[0] + margin),
               float(hi[1] + margin)]
     meta = {"source": "carmen", "source_file": path.name, "world_bounds": bounds,
@@ -234,14 +405,28 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float = DEFAU
             "carmen_params": summary.params}
     with LogWriter(output, meta, laser_mount=front) as log:
         log.write_static_tf(placed[0][0].stamp_ns)
-        for k, (record, robot) in enumerate(placed):
-            ranges = np.where(record.ranges >= record.max_range, np.inf, record.ranges)
-            scan = Scan(record.stamp_ns, ranges, record.angle_min, record.angle_increment, 0.0,
-                        record.max_range, "laser")
-            log.write_step(Step(record.stamp_ns, scan, None, robot, None))
-            if progress is not None and k % 500 == 0:
+        run: list[tuple[CarmenScan, Pose2D]] = []
+        for k, item in enumerate([*placed, None]):
+            if item is not None and (not run or _same_shape(run[0][0], item[0])):
+                run.append(item)
+                continue
+            first = run[0][0]
+            ranges = np.array([r.ranges for r, _ in run])
+            log.write_batch(StepBatch(
+                np.array([r.stamp_ns for r, _ in run], dtype=np.int64), None,
+                np.array([tuple(p) for _, p in run]),
+                np.where(ranges >= first.max_range, np.inf, ranges), np.empty((len(run), 0)),
+                Scan(0, np.empty(0), first.angle_min, first.angle_increment, 0.0,
+                     first.max_range, "laser"), None))
+            run = [item] if item is not None else []
+            if progress is not None:
                 progress(k)
     return summary
+
+
+def _same_shape(a: CarmenScan, b: CarmenScan) -> bool:
+    return (len(a.ranges), a.angle_min, a.angle_increment, a.max_range) == \
+        (len(b.ranges), b.angle_min, b.angle_increment, b.max_range)
 
 
 def _compose(robot: Pose2D, mount: Pose2D) -> Pose2D:

@@ -28,6 +28,7 @@ __all__ = [
     "encode_laser_scan",
     "encode_laser_scans",
     "encode_motion",
+    "encode_odometry_many",
     "encode_odometry",
     "encode_pose_stamped",
     "encode_tf",
@@ -225,6 +226,25 @@ def encode_motion(stamps_ns: np.ndarray, truth: np.ndarray, odom: np.ndarray
         truth_msgs.append(b"".join((_HEADER, t, map_frame, truth_pad,
                                     pack_pose(tx, ty, 0.0, 0.0, 0.0, tz, tw))))
     return odom_msgs, tf_msgs, truth_msgs
+
+
+def encode_odometry_many(stamps_ns: np.ndarray, odom: np.ndarray
+                         ) -> tuple[list[bytes], list[bytes]]:
+    """Odometry and TF (odom→base_link only) for many steps of a log without ground truth."""
+    rows = np.stack([odom[:, 0], odom[:, 1], np.sin(odom[:, 2] / 2),
+                     np.cos(odom[:, 2] / 2)], 1).tolist()
+    odom_frame, base = _string("odom", 0), _string("base_link", 0)
+    odom_pad = _pad8(8 + len(odom_frame) + len(base))
+    tf_pad = _pad8(4 + 8 + len(odom_frame) + len(base))
+    one = struct.pack("<I", 1)
+    pack_pose, pack_stamp = _POSE.pack, _STAMP.pack
+    odom_msgs, tf_msgs = [], []
+    for stamp, (ox, oy, oz, ow) in zip(stamps_ns.tolist(), rows, strict=True):
+        t = pack_stamp(*divmod(stamp, 1_000_000_000))
+        o = pack_pose(ox, oy, 0.0, 0.0, 0.0, oz, ow)
+        odom_msgs.append(b"".join((_HEADER, t, odom_frame, base, odom_pad, o, _ODOM_STILL)))
+        tf_msgs.append(b"".join((_HEADER, one, t, odom_frame, base, tf_pad, o)))
+    return odom_msgs, tf_msgs
 
 
 # ---- visualization_msgs/msg/MarkerArray ------------------------------------------------------

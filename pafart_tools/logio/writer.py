@@ -153,8 +153,12 @@ class LogWriter:
         streams = [(c.SCAN, codecs.encode_laser_scans(batch.laser_template, stamps, batch.laser))]
         if batch.ir_template is not None:
             streams.append((c.IR, codecs.encode_laser_scans(batch.ir_template, stamps, batch.ir)))
-        odom, tf, truth = codecs.encode_motion(stamps, batch.truth, batch.odom)
-        streams += [(c.ODOM, odom), (c.TF, tf), (c.TRUTH_POSE, truth)]
+        if batch.truth is None:
+            odom, tf = codecs.encode_odometry_many(stamps, batch.odom)
+            streams += [(c.ODOM, odom), (c.TF, tf)]
+        else:
+            odom, tf, truth = codecs.encode_motion(stamps, batch.truth, batch.odom)
+            streams += [(c.ODOM, odom), (c.TF, tf), (c.TRUTH_POSE, truth)]
         for topic, _ in streams:
             if topic not in self._channels:
                 self._register(topic)
