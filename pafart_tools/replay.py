@@ -29,7 +29,7 @@ from .errors import ConfigError, LogError
 from .logio import LogWriter, open_log
 from .logio import codecs as cdr
 from .mapping import MODELS, LearnerParams, MapLearner
-from .metrics import GroundTruth, beam_metrics, map_metrics
+from .metrics import GROUND_TRUTH_METRICS, GroundTruth, beam_metrics, map_metrics
 from .perception import sensor_pose
 from .types import Event, Pose2D, Step, WorldUpdate
 
@@ -243,25 +243,20 @@ class _Run:
         if self.has_truth:
             row.update(map_metrics(rects, self.truth, self.gap))
         else:
-            row.update(dict.fromkeys(("false_occupied_area", "false_occupied_area_raw",
-                                      "phantom_fars", "preservation", "rejection", "map_f1"),
-                                     float("nan")))
+            row.update(dict.fromkeys(GROUND_TRUTH_METRICS, float("nan")))
         step = self.last_step
-        if step is not None:
-            robot = step.truth if step.truth is not None and self.has_truth else \
-                (step.odom if self.pose == "odom" else step.truth)
-            row.update(beam_metrics(rects, step.laser, sensor_pose(robot,
-                                                                   self.learner.laser_mount),
-                                    self.truth.tol))
+        if step is not None:  # the current scan against the map, in the map's own frame
+            robot = step.odom if self.pose == "odom" else step.truth
+            row.update(beam_metrics(rects, step.laser,
+                                    sensor_pose(robot, self.learner.laser_mount), self.truth.tol))
         self.recorder.snapshot(stamp_ns, rects)
         self.rows.append(row)
         return row
 
     def finish(self) -> None:
+        """A last evaluation at the last scan, unless one was made there already."""
         if self.scans and (not self.rows or self.rows[-1]["t"] * 1e9 < self.stamp):
             self.evaluate(self.stamp, "end")
-        elif self.rows:
-            self.rows[-1]["event"] = self.rows[-1]["event"] or "end"
 
     def trial_rows(self) -> list[dict[str, Any]]:
         return [self.trials[k] for k in sorted(self.trials)]
