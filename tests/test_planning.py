@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from pafart_tools.planning import Outcomes, Partition, minimax_costs, shortest_path_length
 from pafart_tools.planning.optimal import segment_is_free
+from pafart_tools.planning.partigame import BoxWorldMover, PartiGame, navigate
 from pafart_tools.planning.partition import _touch
 
 BOUNDS = (0.0, 0.0, 7.2, 7.0)
@@ -173,3 +174,71 @@ def test_optimal_length_straight_and_blocked() -> None:
     corner = (3.2 + 0.25, 5.25)
     expected = math.dist((1, 1), (2.75, 5.25)) + 0.7 + math.dist(corner, (5, 1))
     assert math.isclose(around, expected, rel_tol=1e-12)
+
+
+# ---- parti-game: the step loop, splitting and merging --------------------------------------
+
+WALL = np.array([[3.0, 0.0, 3.4, 5.0]])
+
+
+def test_splits_touch_only_the_border_of_losing_cells() -> None:
+    game = PartiGame(BOUNDS, GOAL, min_cell_size=0.1)
+    rng = np.random.default_rng(3)
+    for _ in range(40):  # random stuck outcomes make cells lose
+        cells = sorted(game.partition.leaves())
+        i = int(rng.choice(cells))
+        for j in game.partition.neighbours(i):
+            game.outcomes.add(i, j, i)
+        J = game.values()
+        losing = {c for c, v in J.items() if math.isinf(v)}
+        border = {c for c in losing
+                  if any(not math.isinf(J[n]) for n in game.partition.neighbours(c))}
+        allowed = border | {n for c in border for n in game.partition.neighbours(c)
+                            if not math.isinf(J[n])}
+        before = len(game.partition)
+        split = game.split_losing(J)
+        assert set(split) <= allowed
+        assert game.goal_cell not in split and game.goal_cell in game.partition
+        assert len(game.partition) == before + len(split)
+        assert not any(i in split or j in split for (i, j) in game.outcomes.records)
+
+
+def test_goal_reached_around_a_wall_and_learned_for_later_trials() -> None:
+    game = PartiGame(BOUNDS, GOAL, min_cell_size=0.1)
+    lengths, splits = [], []
+    for _ in range(3):
+        mover = BoxWorldMover(WALL, BOUNDS, 0.25)
+        result = navigate(game, (0.6, 0.6), mover)
+        assert result.success
+        lengths.append(mover.travelled)
+        splits.append(result.splits)
+    assert splits[0] > 0 and splits[1] == splits[2] == 0  # the partition is learned
+    assert lengths[2] <= lengths[0]
+    # the path never crosses the wall
+    for x, y in navigate(game, (0.6, 0.6), BoxWorldMover(WALL, BOUNDS, 0.25)).path:
+        assert not (3.0 - 0.25 < x < 3.4 + 0.25 and y < 5.0 + 0.25 - 1e-6)
+
+
+def test_enclosed_goal_fails_without_hanging() -> None:
+    walls = np.array([[5.8, 5.6, 7.2, 5.8], [5.8, 5.6, 6.0, 7.0]])
+    game = PartiGame(BOUNDS, GOAL, min_cell_size=0.5)
+    result = navigate(game, (0.6, 0.6), BoxWorldMover(walls, BOUNDS, 0.25), max_aims=3000)
+    assert not result.success and result.reason in ("nothing to split", "aim limit")
+
+
+def test_cells_merge_where_nothing_blocks() -> None:
+    game = PartiGame(BOUNDS, GOAL, min_cell_size=0.1)
+    navigate(game, (0.6, 0.6), BoxWorldMover(WALL, BOUNDS, 0.25), real=False)
+    before = len(game.partition)
+
+    def blocked(box, walls=WALL) -> bool:
+        return bool(((walls[:, 0] < box[2]) & (walls[:, 2] > box[0]) & (walls[:, 1] < box[3])
+                     & (walls[:, 3] > box[1])).any())
+
+    merged = game.merge_free(blocked)
+    assert merged and len(game.partition) < before
+    assert game.goal_cell in game.partition
+    _check_partition(game.partition, np.random.default_rng(0))
+    # with the wall gone, everything but the goal's own cuts collapses
+    game.merge_free(lambda box: False)
+    assert len(game.partition) <= 5

@@ -1,0 +1,203 @@
+"""Parti-game on the multiresolution partition: minimax planning, the step loop, the splitting of
+losing cells [MA95] and the merging of cells where the world got simpler (navigation.md).
+
+The robot can only move straight and detect obstacles; ``Mover`` is that ability, in the true
+world (real mode) or in the learned FART model with its security border gap (predictive mode,
+POTF): both are a ``BoxWorldMover`` over different boxes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from ..geometry import disc_clearance
+from .minimax import Outcomes, minimax_costs
+from .partition import Partition
+
+__all__ = ["BoxWorldMover", "Mover", "NavigationResult", "PartiGame", "navigate"]
+
+_EPS = 1e-9
+
+
+class Mover(Protocol):
+    def move(self, x: float, y: float, tx: float, ty: float, cell_box) -> tuple[float, float,
+                                                                                  bool]:
+        """Drive straight from (x, y) toward (tx, ty) until leaving ``cell_box``, reaching the
+        target, or detecting an obstacle; return the new position and whether it got stuck."""
+
+
+@dataclass
+class BoxWorldMover:
+    """Straight-line motion of a disc among axis-aligned boxes, stopping ``stop_distance`` short
+    of contact (the robot's obstacle detection)."""
+
+    boxes: np.ndarray
+    bounds: tuple[float, float, float, float]
+    radius: float
+    stop_distance: float = 0.1
+    travelled: float = 0.0
+
+    def move(self, x, y, tx, ty, cell_box):
+        dx, dy = tx - x, ty - y
+        dist = math.hypot(dx, dy)
+        if dist < _EPS:
+            return x, y, False
+        ux, uy = dx / dist, dy / dist
+        # leave the cell: the smallest positive exit parameter, plus a hair to cross the edge
+        exits = []
+        for origin, d, lo, hi in ((x, ux, cell_box[0], cell_box[2]),
+                                  (y, uy, cell_box[1], cell_box[3])):
+            if d > 0:
+                exits.append((hi - origin) / d)
+            elif d < 0:
+                exits.append((lo - origin) / d)
+        leave = max(min(exits), 0.0) + 1e-6 if exits else math.inf
+        free = disc_clearance((x, y), math.atan2(uy, ux), self.radius, self.boxes,
+                              self.bounds) - self.stop_distance
+        step = min(dist, leave)
+        stuck = free < step
+        if stuck:
+            step = max(free, 0.0)
+        self.travelled += step
+        return x + step * ux, y + step * uy, stuck
+
+
+@dataclass
+class NavigationResult:
+    success: bool
+    path: list[tuple[float, float]]
+    aims: int
+    splits: int
+    stuck: int
+    reason: str = ""
+
+
+@dataclass
+class PartiGame:
+    """The parti-game world model: partition P and outcome database D."""
+
+    bounds: tuple[float, float, float, float]
+    goal: tuple[float, float, float, float]
+    min_cell_size: float = 0.1
+    unit_cost: bool = False
+    partition: Partition = field(init=False)
+    outcomes: Outcomes = field(default_factory=Outcomes)
+    real_stuck: set[tuple[float, float]] = field(default_factory=set)
+
+    def __post_init__(self) -> None:
+        self.partition = Partition(self.bounds, self.goal)
+
+    @property
+    def goal_cell(self) -> int:
+        return self.partition.goal_cell
+
+    def cost(self, i: int, k: int) -> float:
+        """c(i, k): distance between cell centres (or 1 with ``unit_cost``)."""
+        if self.unit_cost:
+            return 0.0 if i == k else 1.0
+        return math.dist(self.partition.centre(i), self.partition.centre(k))
+
+    def values(self) -> dict[int, float]:
+        return minimax_costs(self.partition.leaves(), self.partition.neighbours, self.outcomes,
+                             self.goal_cell, self.cost)
+
+    def action_value(self, i: int, j: int, J: dict[int, float]) -> float:
+        ks = self.outcomes.get(i, j)
+        if i in ks:
+            return math.inf
+        return max(self.cost(i, k) + J[k] for k in ks)
+
+    def choose(self, i: int, J: dict[int, float]) -> int | None:
+        """The neighbour with the best worst outcome (ties: lower J, then lower id)."""
+        best = None
+        for j in sorted(self.partition.neighbours(i)):
+            key = (self.action_value(i, j, J), J[j], j)
+            if best is None or key < best:
+                best = key
+        return None if best is None or math.isinf(best[0]) else best[2]
+
+    def split_losing(self, J: dict[int, float]) -> list[int]:
+        """[MA95]: split the losing cells that border non-losing ones, and those neighbours
+        (never the goal, never below ``min_cell_size``); forget their outcomes."""
+        losing = {c for c, v in J.items() if math.isinf(v)}
+        border = {c for c in losing
+                  if any(not math.isinf(J[n]) for n in self.partition.neighbours(c))}
+        targets = set(border)
+        for c in border:
+            targets |= {n for n in self.partition.neighbours(c) if not math.isinf(J[n])}
+        targets.discard(self.goal_cell)
+        split = []
+        for c in sorted(targets):
+            x0, y0, x1, y1 = self.partition.box(c)
+            if max(x1 - x0, y1 - y0) / 2 < self.min_cell_size:
+                continue
+            self.partition.split(c)
+            split.append(c)
+        self.outcomes.forget(split)
+        return split
+
+    def merge_free(self, blocked: Callable[[tuple], bool]) -> list[int]:
+        """Dynamic cell merging: collapse sibling leaves (neither the goal) whose joint box no
+        obstacle meets (``blocked(box)``) and that hold no real stuck outcome; repeat until
+        nothing merges. Returns the new cells; outcomes naming the old ones are forgotten."""
+        merged = []
+        changed = True
+        while changed:
+            changed = False
+            for c in sorted(self.partition.leaves()):
+                if c not in self.partition or c == self.goal_cell:
+                    continue
+                s = self.partition.sibling(c)
+                if s is None or s == self.goal_cell:
+                    continue
+                a, b = self.partition.box(c), self.partition.box(s)
+                box = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+                if blocked(box) or any(box[0] <= x <= box[2] and box[1] <= y <= box[3]
+                                       for x, y in self.real_stuck):
+                    continue
+                self.outcomes.forget([c, s])
+                merged.append(self.partition.merge(c, s))
+                changed = True
+        return merged
+
+
+def navigate(game: PartiGame, start: tuple[float, float], mover: Mover,
+             max_aims: int = 2000, real: bool = True) -> NavigationResult:
+    """The step loop from ``start`` to the goal cell: plan, aim at a neighbour, record the
+    outcome, split when the current cell is losing. Fails (no hang) when nothing can split or
+    after ``max_aims`` aims."""
+    x, y = start
+    path = [(x, y)]
+    aims = splits = stuck = 0
+    part = game.partition
+    while aims < max_aims:
+        i = part.locate(x, y)
+        if i == game.goal_cell:
+            return NavigationResult(True, path, aims, splits, stuck)
+        J = game.values()
+        if math.isinf(J[i]):
+            done = game.split_losing(J)
+            if not done:
+                return NavigationResult(False, path, aims, splits, stuck, "nothing to split")
+            splits += len(done)
+            continue
+        j = game.choose(i, J)
+        if j is None:
+            return NavigationResult(False, path, aims, splits, stuck, "no action")
+        tx, ty = part.centre(j)
+        x, y, got_stuck = mover.move(x, y, tx, ty, part.box(i))
+        aims += 1
+        path.append((x, y))
+        k = part.locate(x, y)
+        if got_stuck:
+            stuck += 1
+            k = i if k == i else k
+            if real:
+                game.real_stuck.add((x, y))
+        game.outcomes.add(i, j, k)
+    return NavigationResult(False, path, aims, splits, stuck, "aim limit")
