@@ -286,9 +286,11 @@ def parse_carmen(path: str | Path, max_range: float = DEFAULT_MAX_RANGE,
     summary = summary if summary is not None else CarmenSummary()
     lines = _read_lines(path)
     if odometry is not None:
-        odometry += [line for line in lines if line.startswith("ODOM ")]
-        summary.odometry += len(odometry)
-        lines = [line for line in lines if not line.startswith("ODOM ")]
+        rest = [line for line in lines if not line.startswith("ODOM ")]
+        if len(rest) < len(lines):
+            odometry += [line for line in lines if line.startswith("ODOM ")]
+        summary.odometry += len(lines) - len(rest)
+        lines = rest
     kinds = [line[: line.find(" ")] if " " in line else line.strip() for line in lines]
     lasers = [k in _OLD_LASERS or k == "ROBOTLASER1" or k.startswith("RAWLASER") for k in kinds]
     numbers = iter(_numbers_many([line for line, laser in zip(lines, lasers, strict=True)
