@@ -24,8 +24,9 @@ _OUTPUT = click.option("-o", "--output", required=True,
 @import_group.command("carmen")
 @click.argument("file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @_OUTPUT
-@click.option("--max-range", type=float, default=DEFAULT_MAX_RANGE, show_default=True,
-              help="Ranges at or beyond this (m) are no-returns.")
+@click.option("--max-range", type=float, default=None,
+              help=f"Ranges at or beyond this (m) are no-returns (default: the log's PARAM "
+                   f"robot_front_laser_max, else {DEFAULT_MAX_RANGE:g}).")
 def carmen_command(file: Path, output: Path, max_range: float) -> None:
     """Import a CARMEN log (.clf/.log, gzipped or not)."""
     summary = import_carmen(file, output, max_range=max_range)

@@ -27,6 +27,7 @@ R5 = " ".join(["1.5"] * 4 + ["81.83"])
 LINES = [
     "# a comment",
     "PARAM robot_frontlaser_offset 0.25 nohost 0",
+    "PARAM robot_front_laser_max 1.6 nohost 0",
     f"FLASER 5 {R5} 1.0 2.0 0.5 1.0 2.0 0.5 10.0 host 10.0",
     f"RLASER 5 {R5} 1.0 2.0 0.5 1.0 2.0 0.5 11.0 host 11.0",
     "ODOM 1.0 2.0 0.5 0.1 0.0 0.0 12.0 host 12.0",
@@ -63,18 +64,21 @@ def test_carmen_line_types(tmp_path: Path, gz: bool) -> None:
     assert summary.params["robot_frontlaser_offset"] == "0.25"
     front, rear, robot, raw = scans
     assert front.laser_pose == Pose2D(1.0, 2.0, 0.5) and front.stamp_ns == 10 * 10**9
-    assert math.isclose(rear.laser_pose.theta, 0.5 + math.pi)
+    assert rear.laser_pose.theta == 0.5 and math.isclose(rear.angle_min, math.pi / 2)
     assert robot.laser_pose == Pose2D(3.0, 4.0, 1.0) and robot.max_range == 8.0
     assert raw.laser_pose is None and math.isclose(raw.angle_min, -1.5708)
 
 
 def test_carmen_import_poses_and_no_returns(tmp_path: Path) -> None:
     out = tmp_path / "out.mcap"
-    import_carmen(_write(tmp_path, LINES), out)
+    summary = import_carmen(_write(tmp_path, LINES), out)
+    assert summary.skipped["RLASER (laser offsets not zero)"] == 1
     with open_log(out) as log:
         steps = list(log.steps())
         meta = log.metadata
     assert meta["laser"]["mount"] == [0.25, 0.0, 0.0]
+    assert meta["laser"]["max_range"] == 1.6  # from PARAM robot_front_laser_max
+    assert len(steps) == 3 and all(s.laser.range_max == np.float32(1.6) for s in steps)
     assert [s.stamp_ns for s in steps] == sorted(s.stamp_ns for s in steps)
     first = steps[0]
     assert np.isinf(first.laser.ranges_m[-1]) and np.all(first.laser.ranges_m[:4] == 1.5)
@@ -83,7 +87,7 @@ def test_carmen_import_poses_and_no_returns(tmp_path: Path) -> None:
     raw = next(s for s in steps if s.stamp_ns == 13_500_000_000)
     assert math.isclose(raw.odom.x, 2.5) and math.isclose(raw.odom.y, 2.0)  # 3/4 of the way
     x0, y0, x1, y1 = meta["world_bounds"]
-    assert x0 < 0.0 < x1 and y0 < 2.0 < y1
+    assert x0 <= 0.0 < x1 and y0 < 2.0 < y1  # scans and poses, plus a 1 m margin
 
 
 def test_intel_log_imports_with_its_corrected_poses(tmp_path: Path) -> None:

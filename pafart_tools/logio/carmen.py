@@ -10,9 +10,13 @@ Lines read (old and new formats; fields per the CARMEN logger documentation):
     RAWLASER1..4 type start fov res max_range accuracy remission_mode n r1..rn m v1..vm
                 timestamp host logger_timestamp           (pose: interpolated from ODOM)
     ODOM x y theta tv rv accel timestamp host logger_timestamp
-    PARAM name value [host timestamp]                      (robot_frontlaser_offset, ...)
+    PARAM name value [host timestamp]      (robot_frontlaser_offset, robot_rearlaser_offset,
+                                            robot_front_laser_max: the laser's maximum range)
 
-The pose of a scan comes from its own line (FLASER and ROBOTLASER1 carry the corrected laser
+The maximum range is ``max_range`` if given, else a PARAM's, else 80 m (the SICK of the Intel
+log marks no return with 81.83). RLASER scans share the front laser's frame (their angles turned
+by π), so they are kept only when both laser offsets are zero. The pose of a scan comes from its
+own line (FLASER and ROBOTLASER1 carry the corrected laser
 pose) or is interpolated from ODOM. Ranges at or beyond the maximum range become ``inf``.
 Unknown message types, and lines that do not parse, are skipped and counted.
 """
@@ -186,9 +190,8 @@ def _parse_laser(kind: str, v: np.ndarray, max_range: float):
             raise ValueError("field count")
         x, y, th = v[2 + n : 5 + n]
         fov = math.pi
-        if kind == "RLASER":
-            th += math.pi
-        return CarmenScan(_stamp_value(v[8 + n]), v[2 : 2 + n].copy(), -fov / 2,
+        start = -fov / 2 + (math.pi if kind == "RLASER" else 0.0)  # the rear laser looks back
+        return CarmenScan(_stamp_value(v[8 + n]), v[2 : 2 + n].copy(), start,
                           fov / max(n - 1, 1), max_range, Pose2D(float(x), float(y), float(th)),
                           _OLD_LASERS[kind])
     start, fov, res, laser_max = (float(t) for t in v[2:6])
@@ -217,36 +220,8 @@ def _stamp_value(value: float) -> int:
 
 
 def _parse_line(words: list[str], max_range: float, summary: CarmenSummary):
+    """ODOM and PARAM lines; other message types are counted as skipped."""
     kind = words[0]
-    if kind in _OLD_LASERS:
-        n = int(words[1])
-        if len(words) != n + 11:
-            raise ValueError("field count")
-        ranges = np.array(list(map(float, words[2 : 2 + n])))
-        x, y, th = (float(v) for v in words[2 + n : 5 + n])
-        fov = math.pi
-        start = -fov / 2
-        if kind == "RLASER":
-            th += math.pi
-        return CarmenScan(_stamp(words[8 + n]), ranges, start, fov / max(n - 1, 1),
-                          max_range, Pose2D(x, y, th), _OLD_LASERS[kind])
-    if kind == "ROBOTLASER1" or kind.startswith("RAWLASER"):
-        start, fov, res, laser_max = (float(v) for v in words[2:6])
-        n = int(words[8])
-        ranges = np.array(list(map(float, words[9 : 9 + n])))
-        m = int(words[9 + n])
-        rest = words[10 + n + m :]
-        limit = min(laser_max, max_range) if laser_max > 0 else max_range
-        increment = res if n < 2 else fov / (n - 1)
-        if kind == "ROBOTLASER1":
-            if len(rest) != 14:
-                raise ValueError("field count")
-            pose = Pose2D(*(float(v) for v in rest[0:3]))
-            return CarmenScan(_stamp(rest[11]), ranges, start, increment, limit, pose,
-                              "robotlaser1")
-        if len(rest) != 3:
-            raise ValueError("field count")
-        return CarmenScan(_stamp(rest[0]), ranges, start, increment, limit, None, kind.lower())
     if kind == "ODOM":
         if len(words) != 10:
             raise ValueError("field count")
@@ -348,7 +323,24 @@ def _interpolate(stamps: np.ndarray, poses: np.ndarray, t: int) -> Pose2D | None
     return Pose2D(x0 + a * (x1 - x0), y0 + a * (y1 - y0), h0 + a * dh)
 
 
-def import_carmen(path: str | Path, output: str | Path, max_range: float = DEFAULT_MAX_RANGE,
+_MAX_RANGE_PARAMS = ("robot_front_laser_max", "laser_front_laser_max_range",
+                     "laser_laser1_max_range")
+
+
+def _max_range_param(path: Path) -> float | None:
+    """The front laser's maximum range from a PARAM line, if the log has one."""
+    for line in _read_lines(path):
+        if line.startswith("PARAM "):
+            words = line.split()
+            if len(words) >= 3 and words[1] in _MAX_RANGE_PARAMS:
+                try:
+                    return float(words[2])
+                except ValueError:
+                    return None
+    return None
+
+
+def import_carmen(path: str | Path, output: str | Path, max_range: float | None = None,
                   margin: float = 1.0, progress: Callable[[int], None] | None = None
                   ) -> CarmenSummary:
     """Convert a CARMEN log to ``output``.
@@ -357,6 +349,8 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float = DEFAU
     ODOM lines that follow them and the world bounds need every scan before writing.
     """
     path = Path(path)
+    if max_range is None:
+        max_range = _max_range_param(path) or DEFAULT_MAX_RANGE
     summary = CarmenSummary()
     odometry: list[str] = []
     scans = [r for r in parse_carmen(path, max_range, summary, odometry)
@@ -369,9 +363,15 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float = DEFAU
     else:
         stamps, poses = np.empty(0, dtype=np.int64), np.empty((0, 3))
     offset = float(summary.params.get("robot_frontlaser_offset", 0.0) or 0.0)
+    rear = float(summary.params.get("robot_rearlaser_offset", 0.0) or 0.0)
     front = Pose2D(offset, 0.0, 0.0)
     placed: list[tuple[CarmenScan, Pose2D]] = []
     for record in scans:
+        if record.sensor == "rear" and (offset != 0.0 or rear != 0.0):
+            # one laser frame per log: a rear scan fits it only when both lasers sit at the
+            # robot's centre
+            summary.skipped["RLASER (laser offsets not zero)"] += 1
+            continue
         if record.laser_pose is not None:
             lp = record.laser_pose
             c, s = math.cos(lp.theta), math.sin(lp.theta)
