@@ -24,7 +24,7 @@ REAL = Path(__file__).resolve().parent.parent / "datasets" / "real"
 
 def _best(fn) -> tuple[float, object]:
     best, result = float("inf"), None
-    for _ in range(3):
+    for _ in range(5):
         start = time.perf_counter()
         result = fn()
         best = min(best, time.perf_counter() - start)
@@ -32,7 +32,7 @@ def _best(fn) -> tuple[float, object]:
 
 
 def main() -> None:
-    print(f"# {platform.machine()}, Python {platform.python_version()}; best of 3")
+    print(f"# {platform.machine()}, Python {platform.python_version()}; best of 5")
     print(f"{'job':<44} {'scans':>6} {'seconds':>8} {'scans/s':>9}")
     with tempfile.TemporaryDirectory() as tmp:
         intel = Path(tmp) / "intel.mcap"

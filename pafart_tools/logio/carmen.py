@@ -327,16 +327,13 @@ _MAX_RANGE_PARAMS = ("robot_front_laser_max", "laser_front_laser_max_range",
                      "laser_laser1_max_range")
 
 
-def _max_range_param(path: Path) -> float | None:
-    """The front laser's maximum range from a PARAM line, if the log has one."""
-    for line in _read_lines(path):
-        if line.startswith("PARAM "):
-            words = line.split()
-            if len(words) >= 3 and words[1] in _MAX_RANGE_PARAMS:
-                try:
-                    return float(words[2])
-                except ValueError:
-                    return None
+def _max_range_param(params: dict[str, str]) -> float | None:
+    """The front laser's maximum range from the log's PARAM lines, if it has one."""
+    for name in _MAX_RANGE_PARAMS:
+        try:
+            return float(params[name])
+        except (KeyError, ValueError):
+            continue
     return None
 
 
@@ -349,12 +346,13 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
     ODOM lines that follow them and the world bounds need every scan before writing.
     """
     path = Path(path)
-    if max_range is None:
-        max_range = _max_range_param(path) or DEFAULT_MAX_RANGE
     summary = CarmenSummary()
     odometry: list[str] = []
-    scans = [r for r in parse_carmen(path, max_range, summary, odometry)
+    scans = [r for r in parse_carmen(path, math.inf, summary, odometry)
              if isinstance(r, CarmenScan)]
+    if max_range is None:  # the PARAM lines are known only now
+        max_range = _max_range_param(summary.params) or DEFAULT_MAX_RANGE
+
     if not scans:
         raise LogError(f"{path}: no laser lines (FLASER, RLASER, ROBOTLASER1, RAWLASER) found"
                        f" ({summary.malformed} malformed line(s))")
@@ -389,7 +387,8 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
         key = (len(record.ranges), record.angle_min, record.angle_increment, record.max_range)
         groups.setdefault(key, []).append((record, robot))
     lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
-    for (_, angle_min, increment, limit), members in groups.items():
+    for (_, angle_min, increment, own_limit), members in groups.items():
+        limit = min(own_limit, max_range)
         ranges = np.array([r.ranges for r, _ in members])
         robots = np.array([tuple(p) for _, p in members])
         laser = robots + np.stack([offset * np.cos(robots[:, 2]), offset * np.sin(robots[:, 2]),
@@ -413,13 +412,14 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
                 run.append(item)
                 continue
             first = run[0][0]
+            limit = min(first.max_range, max_range)
             ranges = np.array([r.ranges for r, _ in run])
             log.write_batch(StepBatch(
                 np.array([r.stamp_ns for r, _ in run], dtype=np.int64), None,
                 np.array([tuple(p) for _, p in run]),
-                np.where(ranges >= first.max_range, np.inf, ranges), np.empty((len(run), 0)),
-                Scan(0, np.empty(0), first.angle_min, first.angle_increment, 0.0,
-                     first.max_range, "laser"), None))
+                np.where(ranges >= limit, np.inf, ranges), np.empty((len(run), 0)),
+                Scan(0, np.empty(0), first.angle_min, first.angle_increment, 0.0, limit,
+                     "laser"), None))
             run = [item] if item is not None else []
             if progress is not None:
                 progress(k)
