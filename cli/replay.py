@@ -36,8 +36,11 @@ def format_value(value: float) -> str:
               help="Robot pose to map with: the odometry or the simulator's true pose.")
 @click.option("--every", type=float, default=1.0, show_default=True,
               help="Metric cadence in seconds of log time (also at trial ends and changes).")
+@click.option("--plan-eval", is_flag=True,
+              help="At each trial start, plan to the goal on the learned map and check the plan "
+                   "in the true world (trials.csv: plan_length, plan_collision_free).")
 def replay_command(log: Path, output: Path, model: str, settings: tuple[str, ...], pose: str,
-                   every: float) -> None:
+                   every: float, plan_eval: bool) -> None:
     """Replay LOG through a map learner and write a results bundle.
 
     The bundle holds info.json, summary.json (one number per metric), timeseries.csv,
@@ -54,7 +57,7 @@ def replay_command(log: Path, output: Path, model: str, settings: tuple[str, ...
             state[0] = done
 
         result = replay(log, output, model=model, params=params, pose=pose, every=every,
-                        progress=progress)
+                        progress=progress, plan_eval=plan_eval)
     click.echo(f"Wrote {result.path}")
     width = max(len(k) for k in _SHOWN)
     for key in _SHOWN:

@@ -31,6 +31,8 @@ from .logio import codecs as cdr
 from .mapping import MODELS, LearnerParams, MapLearner
 from .metrics import GROUND_TRUTH_METRICS, GroundTruth, beam_metrics, map_metrics
 from .perception import sensor_pose
+from .planning.evaluate import evaluate_plan
+from .planning.optimal import shortest_path_length
 from .types import Event, Pose2D, Step, WorldUpdate
 
 __all__ = ["TIMESERIES_COLUMNS", "TRIAL_COLUMNS", "ReplayResult", "replay"]
@@ -39,7 +41,8 @@ METRIC_COLUMNS = ["n_categories", "false_occupied_area", "false_occupied_area_ra
                   "phantom_fars", "preservation", "rejection", "map_f1", "beam_contradiction",
                   "hit_coverage"]
 TIMESERIES_COLUMNS = ["t", "trial", "event", *METRIC_COLUMNS, "scans", "points"]
-TRIAL_COLUMNS = ["trial", "t_start", "t_end", "path_length", "stuck_count", "success",
+TRIAL_COLUMNS = ["trial", "t_start", "t_end", "path_length", "optimal_length", "ratio",
+                 "stuck_count", "success", "plan_length", "plan_success", "plan_collision_free",
                  *METRIC_COLUMNS]
 
 
@@ -98,12 +101,15 @@ def replay(
     gap: float | None = None,
     tol: float = 0.05,
     progress: Callable[[float], None] | None = None,
+    plan_eval: bool = False,
 ) -> ReplayResult:
     """Replay ``log_path`` with ``model`` and write the results bundle ``output``.
 
     ``pose``: "odom" (what the robot believed) or "truth" (the simulator's true pose).
     ``gap``: the security border gap of ``false_occupied_area`` (default: the robot radius).
-    ``progress(fraction)`` is called as log time advances.
+    ``progress(fraction)`` is called as log time advances. ``plan_eval``: at each trial start,
+    plan from the start to the goal on the learned map (parti-game in predictive mode) and
+    report that plan's length and whether it is collision-free in the true world.
     """
     if model not in MODELS:
         raise ConfigError(f"unknown model {model!r}; choose one of {', '.join(MODELS)}")
@@ -131,7 +137,7 @@ def replay(
         try:
             recorder = _MapRecorder(builder.file("map.mcap"))
             run = _Run(learner, GroundTruth(tuple(bounds), tol), gap, pose, every, recorder,
-                       log_path)
+                       log_path, plan_eval)
             wall = time.perf_counter()
             span = max(end_ns - start_ns, 1)
             for record in log.records():
@@ -147,6 +153,7 @@ def replay(
                 "log": str(log_path), "log_name": log_path.stem, "log_sha256": _sha256(log_path),
                 "scenario_name": meta.get("scenario_name"), "source": meta.get("source"),
                 "model": model, "pose": pose, "every": every, "gap": gap, "tol": tol,
+                "plan_eval": plan_eval,
                 "vigilance": None if model == "grid" else learner.vigilance,
                 "params": asdict(params), "world_bounds": bounds,
                 "python": sys.version.split()[0],
@@ -172,7 +179,8 @@ class _Run:
     """The replay loop's state: learner, truth, evaluation cadence, trials."""
 
     def __init__(self, learner: MapLearner, truth: GroundTruth, gap: float, pose: str,
-                 every: float, recorder: _MapRecorder, log_path: Path) -> None:
+                 every: float, recorder: _MapRecorder, log_path: Path,
+                 plan_eval: bool = False) -> None:
         self.learner, self.truth, self.gap, self.pose = learner, truth, gap, pose
         self.every_ns = round(every * 1e9)
         self.recorder = recorder
@@ -187,6 +195,8 @@ class _Run:
         self.last_step: Step | None = None
         self.has_truth = False
         self.stamp = 0
+        self.plan_eval = plan_eval
+        self._trial_task: tuple | None = None
 
     def feed(self, record: Step | WorldUpdate | Event) -> None:
         if isinstance(record, WorldUpdate):
@@ -198,18 +208,40 @@ class _Run:
             if record.kind == "trial_start":
                 self.trial = int(record.data.get("trial", self.trial + 1))
                 self.trials[self.trial] = {"trial": self.trial, "t_start": record.stamp_ns / 1e9}
+                self._trial_task = (record.data.get("start"), record.data.get("goal"))
             elif record.kind == "trial_end":
-                self.trials.setdefault(self.trial, {"trial": self.trial}).update(
-                    {k: record.data.get(k) for k in ("t_end", "path_length", "stuck_count",
-                                                     "success")})
+                row_of_trial = self.trials.setdefault(self.trial, {"trial": self.trial})
+                row_of_trial.update({k: record.data.get(k) for k in (
+                    "t_end", "path_length", "stuck_count", "success")})
+                optimal = row_of_trial.get("optimal_length")
+                if optimal and row_of_trial.get("path_length") is not None:
+                    row_of_trial["ratio"] = row_of_trial["path_length"] / optimal
                 row = self.evaluate(record.stamp_ns, "trial_end")
-                self.trials[self.trial].update({k: row[k] for k in METRIC_COLUMNS})
+                row_of_trial.update({k: row[k] for k in METRIC_COLUMNS})
         else:
             self.step(record)
+
+    def _start_trial(self) -> None:
+        """At the trial's first scan (after its at = 0 changes): the reference path in the
+        true world and, with ``plan_eval``, the plan the learned map gives."""
+        start, goal = self._trial_task
+        self._trial_task = None
+        if start is None or goal is None:
+            return
+        row = self.trials[self.trial]
+        centre = ((goal[0] + goal[2]) / 2, (goal[1] + goal[3]) / 2)
+        if self.has_truth:
+            row["optimal_length"] = shortest_path_length(start, centre, self.truth.boxes(),
+                                                         self.truth.bounds, self.gap)
+        if self.plan_eval:
+            row.update(evaluate_plan(self.learner.rects(), start, goal, self.learner.bounds,
+                                     self.gap, self.truth.boxes() if self.has_truth else None))
 
     def step(self, step: Step) -> None:
         if step.laser is None:
             return
+        if self._trial_task is not None:
+            self._start_trial()
         if np.isnan(step.laser.ranges_m).any() or (step.ir is not None
                                                     and np.isnan(step.ir.ranges_m).any()):
             raise LogError(f"{self.log_path}: scan at t = {step.stamp_ns / 1e9:.3f} s has NaN "

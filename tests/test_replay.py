@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
@@ -228,3 +229,23 @@ def test_unknown_set_name_is_refused_with_the_valid_list(smoke_log: Path, tmp_pa
     assert result.exit_code == 2
     assert "unknown parameter; valid: max_far_size, rho, alpha" in result.stderr
     assert not (tmp_path / "b").exists()
+
+
+def test_plan_eval_and_optimal_length_per_trial(smoke_log: Path, tmp_path: Path) -> None:
+    result = CliRunner().invoke(cli, ["replay", str(smoke_log), "-o", str(tmp_path / "b"),
+                                      "--plan-eval"])
+    assert result.exit_code == 0, result.output
+    with open(tmp_path / "b" / "trials.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2
+    for row in rows:
+        start = (0.5, 0.5)
+        goal_centre = (2.5, 2.5)
+        straight = math.dist(start, goal_centre)
+        assert float(row["optimal_length"]) >= straight - 1e-9  # to the goal's centre
+        assert math.isclose(float(row["ratio"]),
+                            float(row["path_length"]) / float(row["optimal_length"]))
+        assert row["plan_success"] == "True"
+        to_region = math.hypot(2.2 - 0.5, 2.2 - 0.5)  # the trial ends on entering the goal
+        assert float(row["plan_length"]) >= to_region - 1e-6
+        assert row["plan_collision_free"] in ("True", "False")
