@@ -49,14 +49,15 @@ class LearnerParams:
     margin: float = 0.5  # m around the world bounds that FART space covers
     use_ir: bool = True
     preserve_order: bool = False  # prune with eq. (8) instead of (6)-(7)
-    min_range: float = 0.0
-    filter_isolated: bool = True
-    filter_median: bool = True
-    filter_distance: float = 0.10
-    removal_margin: float = 0.05
-    min_cut: float = 0.01
-    sector_deg: float = 30.0
-    perceptual_range: float = 8.0  # m: how far removal perception trusts the laser
+    # perception (Section V), defaults and meaning in PerceptionParams
+    min_range: float = PerceptionParams.min_range
+    filter_isolated: bool = PerceptionParams.filter_isolated
+    filter_median: bool = PerceptionParams.filter_median
+    filter_distance: float = PerceptionParams.filter_distance
+    removal_margin: float = PerceptionParams.removal_margin
+    min_cut: float = PerceptionParams.min_cut
+    sector_deg: float = PerceptionParams.sector_deg
+    perceptual_range: float = PerceptionParams.perceptual_range
     grid_resolution: float = 0.05
     grid_hit: float = 0.7
     grid_miss: float = 0.4
@@ -84,9 +85,8 @@ class LearnerParams:
 
     @property
     def perception(self) -> PerceptionParams:
-        return PerceptionParams(self.min_range, self.filter_isolated, self.filter_median,
-                                self.filter_distance, self.removal_margin, self.min_cut,
-                                self.sector_deg, self.perceptual_range)
+        return PerceptionParams(**{f.name: getattr(self, f.name)
+                                   for f in fields(PerceptionParams)})
 
 
 def parse_settings(settings: Iterable[str], base: LearnerParams | None = None) -> LearnerParams:
