@@ -41,9 +41,10 @@ METRIC_COLUMNS = ["n_categories", "false_occupied_area", "false_occupied_area_ra
                   "phantom_fars", "preservation", "rejection", "map_f1", "beam_contradiction",
                   "hit_coverage"]
 TIMESERIES_COLUMNS = ["t", "trial", "event", *METRIC_COLUMNS, "scans", "points"]
+NAVIGATION_COLUMNS = ["real_aims", "predictive_aims", "splits", "merges"]
 TRIAL_COLUMNS = ["trial", "t_start", "t_end", "path_length", "optimal_length", "ratio",
-                 "stuck_count", "success", "plan_length", "plan_success", "plan_collision_free",
-                 *METRIC_COLUMNS]
+                 "stuck_count", "success", *NAVIGATION_COLUMNS, "plan_length", "plan_success",
+                 "plan_collision_free", *METRIC_COLUMNS]
 
 
 @dataclass
@@ -212,7 +213,7 @@ class _Run:
             elif record.kind == "trial_end":
                 row_of_trial = self.trials.setdefault(self.trial, {"trial": self.trial})
                 row_of_trial.update({k: record.data.get(k) for k in (
-                    "t_end", "path_length", "stuck_count", "success")})
+                    "t_end", "path_length", "stuck_count", "success", *NAVIGATION_COLUMNS)})
                 optimal = row_of_trial.get("optimal_length")
                 if optimal and row_of_trial.get("path_length") is not None:
                     row_of_trial["ratio"] = row_of_trial["path_length"] / optimal

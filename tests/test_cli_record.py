@@ -67,13 +67,23 @@ def test_broken_scenarios_get_one_line_and_exit_2(tmp_path: Path, text: str, mes
     assert not out.exists()
 
 
-def test_goal_mode_trial_refused_naming_the_trial(tmp_path: Path) -> None:
+def test_goal_mode_records(tmp_path: Path) -> None:
     scenario = tmp_path / "goal.toml"
-    scenario.write_text(BASE.replace("waypoints = [[3.0, 0.5]]", "goal = [3, 3, 3.5, 3.5]"))
+    scenario.write_text(BASE.replace("waypoints = [[3.0, 0.5]]", "goal = [3, 3, 3.5, 3.5]")
+                        + "[navigation]\nmin_cell_size = 0.2\n")
+    out = tmp_path / "o.mcap"
+    result = CliRunner().invoke(cli, ["record", str(scenario), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    info = CliRunner().invoke(cli, ["info", str(out)])
+    assert "ok" in info.stdout  # the trial reached its goal
+
+
+def test_navigation_table_is_validated(tmp_path: Path) -> None:
+    scenario = tmp_path / "nav.toml"
+    scenario.write_text(BASE + "[navigation]\nmodel = \"grid\"\n")
     result = CliRunner().invoke(cli, ["record", str(scenario), "-o", str(tmp_path / "o.mcap")])
-    assert result.exit_code == 2
-    assert "trials[0]" in result.stderr and "waypoints" in result.stderr
-    assert list(tmp_path.iterdir()) == [scenario]
+    assert result.exit_code == 2 and "navigation.model: must be pafartna or fartna" in \
+        result.stderr
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root can write into read-only directories")

@@ -103,10 +103,24 @@ def test_same_seed_same_records_and_other_seed_other_noise() -> None:
     assert not np.array_equal(a[finite], c[finite])
 
 
-def test_goal_mode_trial_is_refused_with_its_name() -> None:
-    from pafart_tools import ScenarioError
-
-    sc = load_scenario(SCENARIOS["smoke"])
-    trial = dataclasses.replace(sc.trials[1], waypoints=None)
-    with pytest.raises(ScenarioError, match=r"trials\[1\].*navigator"):
-        list(simulate(dataclasses.replace(sc, trials=(sc.trials[0], trial))))
+@pytest.mark.parametrize("model", ["pafartna", "fartna"])
+def test_goal_mode_reaches_the_goal_and_learns(model: str) -> None:
+    """Goal mode: parti-game with POTF on the online map; the partition and outcomes persist,
+    so a later trial in the same world needs no new splits."""
+    sc = load_scenario(SCENARIOS["smoke-goal"])
+    sc = dataclasses.replace(sc, navigation=dataclasses.replace(sc.navigation, model=model))
+    summary = SimSummary()
+    items = list(simulate(sc, summary=summary))
+    trials = summary.trials
+    assert all(t["success"] for t in trials)
+    assert trials[0]["splits"] > 0 and trials[1]["splits"] == 0
+    assert all(t["real_aims"] > 0 and t["predictive_aims"] >= t["real_aims"] for t in trials)
+    goal = sc.trials[0].goal
+    ends = [i for i in items if isinstance(i, Event) and i.kind == "trial_end"]
+    steps = [i for i in items if isinstance(i, Step)]
+    for end in ends:  # the robot stands in the goal region when its trial ends
+        last = max((s for s in steps if s.stamp_ns <= end.stamp_ns), key=lambda s: s.stamp_ns)
+        assert goal[0] <= last.odom.x <= goal[2] and goal[1] <= last.odom.y <= goal[3]
+    again = SimSummary()
+    list(simulate(sc, summary=again))
+    assert again.trials == trials  # deterministic

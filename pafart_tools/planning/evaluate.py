@@ -28,7 +28,7 @@ def evaluate_plan(fars: np.ndarray, start, goal, bounds, gap: float,
     game = PartiGame(tuple(bounds), tuple(goal), min_cell_size=min_cell_size)
     # the virtual robot stops short of the grown FARs, as the real one stops short of objects
     mover = BoxWorldMover(grown, (x0 + gap, y0 + gap, x1 - gap, y1 - gap), 1e-6,
-                          stop_distance=stop_distance)
+                          stop_distance=stop_distance, ignore_touching=True)
     result = navigate(game, (float(start[0]), float(start[1])), mover, max_aims=max_aims,
                       real=False)
     out: dict[str, float | bool] = {"plan_success": result.success,

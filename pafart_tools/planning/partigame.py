@@ -41,6 +41,7 @@ class BoxWorldMover:
     radius: float
     stop_distance: float = 0.1
     travelled: float = 0.0
+    ignore_touching: bool = False  # predictive mode: leave boxes the robot starts in
 
     def move(self, x, y, tx, ty, cell_box):
         dx, dy = tx - x, ty - y
@@ -57,7 +58,15 @@ class BoxWorldMover:
             elif d < 0:
                 exits.append((lo - origin) / d)
         leave = max(min(exits), 0.0) + 1e-6 if exits else math.inf
-        free = disc_clearance((x, y), math.atan2(uy, ux), self.radius, self.boxes,
+        boxes = self.boxes
+        if self.ignore_touching and len(boxes):
+            # the robot is here, so here is free: a box it starts in or on cannot hold it
+            # (square-grown boxes overreach at corners, where the real robot may stand)
+            r = self.radius + 1e-9
+            inside = (boxes[:, 0] - r <= x) & (x <= boxes[:, 2] + r) & \
+                (boxes[:, 1] - r <= y) & (y <= boxes[:, 3] + r)
+            boxes = boxes[~inside]
+        free = disc_clearance((x, y), math.atan2(uy, ux), self.radius, boxes,
                               self.bounds) - self.stop_distance
         step = min(dist, leave)
         stuck = free < step

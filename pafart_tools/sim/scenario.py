@@ -21,6 +21,7 @@ __all__ = [
     "Change",
     "IrSpec",
     "LaserSpec",
+    "NavigationSpec",
     "Obstacle",
     "RobotSpec",
     "Scenario",
@@ -94,6 +95,18 @@ class IrSpec:
 
 
 @dataclass(frozen=True)
+class NavigationSpec:
+    """Goal mode (navigation.md): parti-game with POTF on the online map."""
+
+    model: str = "pafartna"  # the online map learner: pafartna or fartna
+    sbg: float = 1.0  # security border gap, a fraction of the robot radius
+    min_cell_size: float = 0.1  # m: cells are not split below this
+    potf_max_runs: int = 3  # predictive runs per real aim (stops early on a stable path)
+    unit_cost: bool = False  # parti-game cost between cells: centre distance, or 1
+    max_aims: int = 2000  # real aims per trial before it is declared failed
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     bounds: Rect
@@ -102,6 +115,7 @@ class Scenario:
     robot: RobotSpec = field(default_factory=RobotSpec)
     laser: LaserSpec = field(default_factory=LaserSpec)
     ir: IrSpec = field(default_factory=IrSpec)
+    navigation: NavigationSpec = field(default_factory=NavigationSpec)
     seed: int = 0
     description: str = ""
     sha256: str = ""
@@ -215,7 +229,8 @@ def parse_scenario(raw: bytes | str, source: str = "<scenario>") -> Scenario:
         raise check.fail("", f"is not valid TOML: {exc}") from None
 
     check.table(data, "", {"format", "name", "description", "seed", "world", "robot",
-                           "sensors", "trials"}, {"format", "name", "world", "trials"})
+                           "sensors", "navigation", "trials"}, {"format", "name", "world",
+                                                                "trials"})
     if data["format"] != 1 or isinstance(data["format"], bool):
         raise check.fail("format", f"unsupported format {_show(data['format'])}; this tool "
                          "reads format 1")
@@ -233,6 +248,7 @@ def parse_scenario(raw: bytes | str, source: str = "<scenario>") -> Scenario:
         obstacles.append(_obstacle(check, item, f"world.obstacles[{i}]", bounds, known))
 
     robot = _robot(check, data.get("robot", {}))
+    navigation = _navigation(check, data.get("navigation", {}))
     laser, ir = _sensors(check, data.get("sensors", {}))
 
     trials_raw = check.array(data["trials"], "trials")
@@ -245,7 +261,8 @@ def parse_scenario(raw: bytes | str, source: str = "<scenario>") -> Scenario:
     ]
     return Scenario(
         name=name, bounds=bounds, obstacles=tuple(obstacles), trials=tuple(trials),
-        robot=robot, laser=laser, ir=ir, seed=seed, description=description,
+        robot=robot, laser=laser, ir=ir, navigation=navigation, seed=seed,
+        description=description,
         sha256=hashlib.sha256(data_bytes).hexdigest(),
     )
 
@@ -282,6 +299,28 @@ def _robot(check: _Checker, raw: Any) -> RobotSpec:
                                        "robot.odometry.trans_noise", low=0.0)),
         rot_noise=math.radians(check.number(odo.get("rot_noise", 0.0),
                                             "robot.odometry.rot_noise", low=0.0)),
+    )
+
+
+def _navigation(check: _Checker, raw: Any) -> NavigationSpec:
+    d = NavigationSpec()
+    check.table(raw, "navigation", {f for f in NavigationSpec.__dataclass_fields__})
+    model = check.string(raw.get("model", d.model), "navigation.model")
+    if model not in ("pafartna", "fartna"):
+        raise check.fail("navigation.model", f"must be pafartna or fartna, got {model!r}")
+    unit = raw.get("unit_cost", d.unit_cost)
+    if not isinstance(unit, bool):
+        raise check.fail("navigation.unit_cost", f"must be true or false, got {_show(unit)}")
+    return NavigationSpec(
+        model=model,
+        sbg=float(check.number(raw.get("sbg", d.sbg), "navigation.sbg", low=0.0)),
+        min_cell_size=float(check.number(raw.get("min_cell_size", d.min_cell_size),
+                                         "navigation.min_cell_size", positive=True)),
+        potf_max_runs=int(check.number(raw.get("potf_max_runs", d.potf_max_runs),
+                                       "navigation.potf_max_runs", integer=True, low=0)),
+        unit_cost=unit,
+        max_aims=int(check.number(raw.get("max_aims", d.max_aims), "navigation.max_aims",
+                                  integer=True, low=1)),
     )
 
 

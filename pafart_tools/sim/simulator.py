@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ScenarioError
 from ..geometry import cast_rays, disc_clearance
 from ..types import Event, Scan, Step, StepBatch, WorldUpdate
 from .scenario import Scenario, Trial
@@ -49,6 +48,21 @@ class _Robot:
         self.travelled = 0.0
 
 
+def _exit_distance(x: float, y: float, heading: float, box) -> float:
+    """How far along ``heading`` the point (x, y) stays inside ``box``."""
+    dx, dy = math.cos(heading), math.sin(heading)
+    out = math.inf
+    if dx > 0:
+        out = min(out, (box[2] - x) / dx)
+    elif dx < 0:
+        out = min(out, (box[0] - x) / dx)
+    if dy > 0:
+        out = min(out, (box[3] - y) / dy)
+    elif dy < 0:
+        out = min(out, (box[1] - y) / dy)
+    return max(out, 0.0)
+
+
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
@@ -70,13 +84,12 @@ def simulate(
 def simulate_batches(
     scenario: Scenario, seed: int | None = None, summary: SimSummary | None = None
 ) -> Iterator[StepBatch | Event | WorldUpdate]:
-    """As ``simulate``, with consecutive steps grouped into ``StepBatch`` arrays."""
-    for i, trial in enumerate(scenario.trials):
-        if trial.waypoints is None:
-            raise ScenarioError(
-                f"scenario {scenario.name!r}: trials[{i}] has no waypoints; goal mode needs the "
-                "navigator, which this version does not have yet: give the trial waypoints"
-            )
+    """As ``simulate``, with consecutive steps grouped into ``StepBatch`` arrays.
+
+    A trial with waypoints drives them; a trial without navigates to its goal (goal mode):
+    parti-game with POTF on the map an online ``MapLearner`` learns from the robot's own
+    sensors, kept, with the outcome database, from trial to trial.
+    """
     sim = _Simulation(scenario, scenario.seed if seed is None else seed,
                       summary if summary is not None else SimSummary())
     yield from sim.run()
@@ -96,6 +109,15 @@ class _Simulation:
         self.laser_angles = lz.angle_min + lz.angle_increment * np.arange(lz.beams)
         self.ir_angles = scenario.ir.angle_increment * np.arange(scenario.ir.count)
         self.stamp_ns = 0
+        self.games: dict = {}
+        self._map_changed = False
+        self.learner = None
+        if any(t.waypoints is None for t in scenario.trials):
+            from ..mapping import MapLearner
+            from ..types import Pose2D
+
+            self.learner = MapLearner(scenario.navigation.model, scenario.bounds,
+                                      laser_mount=Pose2D(*scenario.laser.mount))
         self._pending: list[tuple] = []
         empty = np.empty(0)
         self._laser_template = Scan(0, empty, lz.angle_min, lz.angle_increment, 0.0,
@@ -188,6 +210,17 @@ class _Simulation:
         self._apply_due()
         robot = _Robot(trial.start)
         self._sample(robot)
+        if trial.waypoints is None:
+            result = self._navigate(index, trial, robot, deadline)
+            while self._due:
+                self.stamp_ns = max(self.stamp_ns, self._due[0][0])
+                self._apply_due()
+            self.summary.stuck += result["stuck_count"]
+            result.update({"trial": index, "t_start": t0 / 1e9, "t_end": self.stamp_ns / 1e9,
+                           "path_length": robot.travelled})
+            self.summary.trials.append(result)
+            self._emit(Event(self.stamp_ns, "trial_end", result))
+            return
         stuck = 0
         timed_out = False
         for wx, wy in trial.waypoints or ():
@@ -268,6 +301,137 @@ class _Simulation:
             if blocked:
                 return "stuck"
         return "reached"
+
+    # ---- goal mode ---------------------------------------------------------------------------
+
+    def _learn_last(self, robot: _Robot) -> None:
+        """Feed the step just sampled to the online map learner."""
+        self._flush()
+        batch = self._queue[-1]
+        step = batch.steps()[-1]
+        events = self.learner.update(step, step.odom)
+        self._map_changed = self._map_changed or any(
+            e.kind in ("pruned", "shrunk", "split") for e in events)
+
+    def _grown_fars(self) -> np.ndarray:
+        gap = self.sc.navigation.sbg * self.sc.robot.radius
+        return self.learner.rects() + np.array([-gap, -gap, gap, gap])
+
+    def _navigate(self, index: int, trial: Trial, robot: _Robot, deadline: int) -> dict:
+        from ..planning.partigame import BoxWorldMover, PartiGame, navigate
+
+        nav, spec = self.sc.navigation, self.sc.robot
+        game = self.games.get(trial.goal)
+        if game is None:
+            game = self.games[trial.goal] = PartiGame(self.sc.bounds, trial.goal,
+                                                      nav.min_cell_size, nav.unit_cost)
+        x0, y0, x1, y1 = self.sc.bounds
+        gap = nav.sbg * spec.radius
+        inner = (x0 + gap, y0 + gap, x1 - gap, y1 - gap)
+        self._learn_last(robot)
+        counts = {"real_aims": 0, "predictive_aims": 0, "splits": 0, "merges": 0,
+                  "stuck_count": 0}
+        part = game.partition
+        success, reason = False, "time limit"
+        while self.stamp_ns < deadline:
+            if counts["real_aims"] >= nav.max_aims:
+                reason = "aim limit"
+                break
+            i = part.locate(min(max(robot.ox, x0), x1), min(max(robot.oy, y0), y1))
+            if i == game.goal_cell:
+                success, reason = True, ""
+                break
+            previous = None
+            for _ in range(nav.potf_max_runs):  # POTF: explore the model before the world
+                mover = BoxWorldMover(self._grown_fars(), inner, 1e-6, stop_distance=0.05,
+                                      ignore_touching=True)
+                run = navigate(game, (robot.ox, robot.oy), mover, max_aims=500, real=False)
+                counts["predictive_aims"] += run.aims
+                counts["splits"] += run.splits
+                cells = [part.locate(*p) for p in run.path]
+                if run.success and cells == previous:
+                    break
+                previous = cells if run.success else None
+            i = part.locate(min(max(robot.ox, x0), x1), min(max(robot.oy, y0), y1))
+            J = game.values()
+            if math.isinf(J[i]):
+                done = game.split_losing(J)
+                counts["splits"] += len(done)
+                if not done:
+                    reason = "nothing to split"
+                    break
+                continue
+            j = game.choose(i, J)
+            if j is None:
+                reason = "no action"
+                break
+            self._map_changed = False
+            outcome = self._aim(robot, part.centre(j), part.box(i), deadline)
+            counts["real_aims"] += 1
+            k = part.locate(min(max(robot.ox, x0), x1), min(max(robot.oy, y0), y1))
+            if outcome == "stuck":
+                counts["stuck_count"] += 1
+                game.real_stuck.add((robot.ox, robot.oy))
+                self._emit(Event(self.stamp_ns, "stuck", {
+                    "trial": index, "pose": [robot.x, robot.y, robot.theta],
+                    "aim": [i, j]}))
+            game.outcomes.add(i, j, k)
+            if self._map_changed:  # FARs removed or shrunk: the world got simpler there
+                fars = self._grown_fars()
+
+                def blocked(box, fars=fars) -> bool:
+                    return bool(((fars[:, 0] < box[2]) & (fars[:, 2] > box[0])
+                                 & (fars[:, 1] < box[3]) & (fars[:, 3] > box[1])).any())
+
+                counts["merges"] += len(game.merge_free(blocked))
+            if outcome == "timeout":
+                break
+        return {**counts, "success": success, "timed_out": reason == "time limit",
+                "reason": reason, "cells": len(part)}
+
+    def _aim(self, robot: _Robot, target, cell_box, deadline: int) -> str:
+        """A real aim: turn toward the target, drive straight until the robot (by its
+        odometry) leaves ``cell_box`` or reaches the target, or until it detects an obstacle."""
+        spec = self.sc.robot
+        self._world_changed = False
+        tx, ty = target
+        dist = math.hypot(tx - robot.ox, ty - robot.oy)
+        if dist < _EPS:
+            return "reached"
+        heading = math.atan2(ty - robot.oy, tx - robot.ox)
+        turn = _wrap(heading - robot.otheta)
+        max_turn = spec.max_turn_rate * spec.dt
+        while abs(turn) > _EPS:
+            delta = math.copysign(min(abs(turn), max_turn), turn)
+            robot.theta = _wrap(robot.theta + delta)
+            robot.otheta = _wrap(robot.otheta + delta)
+            turn -= delta
+            if not self._tick(robot, deadline):
+                return "timeout"
+            self._learn_last(robot)
+        allowed = self._allowed(robot)
+        step_len = spec.max_speed * spec.dt
+        while True:
+            if self._world_changed:
+                allowed = self._allowed(robot)
+                self._world_changed = False
+            remaining = math.hypot(tx - robot.ox, ty - robot.oy)
+            exit_at = _exit_distance(robot.ox, robot.oy, robot.otheta, cell_box) + 1e-6
+            s = min(step_len, remaining, exit_at)
+            blocked = s > allowed
+            if blocked:
+                s = max(allowed, 0.0)
+            self._move(robot, s)
+            allowed -= s
+            if not self._tick(robot, deadline):
+                return "timeout"
+            self._learn_last(robot)
+            if blocked:
+                return "stuck"
+            if s >= remaining - _EPS:
+                return "reached"
+            if s >= exit_at - 1e-9:
+                return "left"
 
     def _allowed(self, robot: _Robot) -> float:
         spec = self.sc.robot
