@@ -10,7 +10,8 @@ from pafart_tools.record import record
 from pafart_tools.scenarios import builtin_scenarios
 
 SCENARIOS = builtin_scenarios()
-PAPER = [name for name in SCENARIOS if name.startswith("exp")]
+PAPER = [name for name in SCENARIOS if name.startswith("exp") and not name.endswith("-goal")]
+GOAL = [name for name in SCENARIOS if name.startswith("exp") and name.endswith("-goal")]
 
 
 @pytest.fixture(scope="session")

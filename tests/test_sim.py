@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
+from conftest import GOAL, SCENARIOS
 from test_geometry import brute_force_range
 
 from pafart_tools.sim import load_scenario, simulate
@@ -124,3 +124,15 @@ def test_goal_mode_reaches_the_goal_and_learns(model: str) -> None:
     again = SimSummary()
     list(simulate(sc, summary=again))
     assert again.trials == trials  # deterministic
+
+
+@pytest.mark.parametrize("name", GOAL)
+def test_paper_experiments_run_in_goal_mode(name: str) -> None:
+    """The robot is told only the goal; every trial of the four experiments reaches it."""
+    sc = load_scenario(SCENARIOS[name])
+    assert all(t.waypoints is None for t in sc.trials)
+    summary = SimSummary()
+    for _ in simulate(sc, summary=summary):
+        pass
+    assert len(summary.trials) == len(sc.trials)
+    assert all(t["success"] for t in summary.trials), summary.trials
