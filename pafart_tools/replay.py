@@ -219,7 +219,7 @@ class _Run:
                     row_of_trial["ratio"] = row_of_trial["path_length"] / optimal
                 row = self.evaluate(record.stamp_ns, "trial_end")
                 row_of_trial.update({k: row[k] for k in METRIC_COLUMNS})
-        else:
+        elif isinstance(record, Step):
             self.step(record)
 
     def _start_trial(self) -> None:

@@ -6,7 +6,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["Event", "Pose2D", "Scan", "Step", "StepBatch", "WorldUpdate"]
+__all__ = ["Event", "Partition", "Plan", "Pose2D", "Scan", "Step", "StepBatch", "WorldUpdate"]
 
 
 class Pose2D(NamedTuple):
@@ -88,3 +88,17 @@ class StepBatch(NamedTuple):
                 Pose2D(*self.truth[k].tolist()) if self.truth is not None else None,
             ))
         return out
+
+
+class Plan(NamedTuple):
+    """Goal mode: the path POTF predicted before a real aim, (n, 2) world points."""
+
+    stamp_ns: int
+    path: np.ndarray
+
+
+class Partition(NamedTuple):
+    """Goal mode: the parti-game cells, (n, 4) boxes, whenever they changed."""
+
+    stamp_ns: int
+    cells: np.ndarray

@@ -214,3 +214,30 @@ def test_fast_chunk_path_equals_mcaps_ordered_reader(smoke_log: Path, monkeypatc
         assert type(a) is type(b) and a.stamp_ns == b.stamp_ns
         if isinstance(a, Step):
             assert np.array_equal(a.laser.ranges_m, b.laser.ranges_m) and a.truth == b.truth
+
+
+def test_goal_mode_log_has_plans_and_partitions(tmp_path: Path) -> None:
+    from rosbags.highlevel import AnyReader
+
+    from pafart_tools.types import Partition, Plan
+
+    path = tmp_path / "goal.mcap"
+    record(SCENARIOS["smoke-goal"], path)
+    with open_log(path) as log:
+        records = list(log.records(roles={"plan", "partition"}))
+        topics = {t.topic: t.type for t in log.topics()}
+    assert topics["/pafart/plan"] == "nav_msgs/msg/Path"
+    assert topics["/pafart/partition"] == "visualization_msgs/msg/MarkerArray"
+    plans = [r for r in records if isinstance(r, Plan)]
+    partitions = [r for r in records if isinstance(r, Partition)]
+    assert plans and partitions
+    x0, y0, x1, y1 = 0.0, 0.0, 3.0, 3.0
+    cells = partitions[-1].cells
+    assert math.isclose(((cells[:, 2] - cells[:, 0]) * (cells[:, 3] - cells[:, 1])).sum(),
+                        (x1 - x0) * (y1 - y0))
+    with AnyReader([path], default_typestore=codecs.typestore()) as reader:
+        connections = [c for c in reader.connections if c.topic == "/pafart/plan"]
+        first = next(reader.messages(connections=connections))
+        message = reader.deserialize(first[2], first[0].msgtype)
+    assert np.allclose([(p.pose.position.x, p.pose.position.y) for p in message.poses],
+                       plans[0].path)

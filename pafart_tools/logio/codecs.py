@@ -20,6 +20,7 @@ import numpy as np
 from ..types import Pose2D, Scan
 
 __all__ = [
+    "box_outlines",
     "box_triangles",
     "decode_laser_scan",
     "decode_odometry_pose",
@@ -273,10 +274,14 @@ class _Cdr:
         self.string(frame_id)
 
 
+TRIANGLE_LIST, LINE_LIST = 11, 5
+
+
 def encode_triangle_marker(stamp_ns: int, frame_id: str, ns: str, marker_id: int,
                            triangles: np.ndarray, rgba: tuple[float, float, float, float],
-                           text: str = "") -> bytes:
-    """A MarkerArray of one TRIANGLE_LIST marker; ``triangles`` is (3k, 3) vertices in metres.
+                           text: str = "", marker_type: int = TRIANGLE_LIST) -> bytes:
+    """A MarkerArray of one TRIANGLE_LIST (or LINE_LIST) marker; ``triangles`` is the (k, 3)
+    list of vertices in metres.
 
     One marker per snapshot keeps a map of thousands of boxes cheap to write and to draw.
     """
@@ -284,7 +289,7 @@ def encode_triangle_marker(stamp_ns: int, frame_id: str, ns: str, marker_id: int
     w.pack("I", 1)  # markers
     w.header(stamp_ns, frame_id)
     w.string(ns)
-    w.pack("iii", marker_id, 11, 0)  # TRIANGLE_LIST, ADD
+    w.pack("iii", marker_id, marker_type, 0)  # ADD
     w.pack("7d", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, align=8)  # pose
     w.pack("3d", 1.0, 1.0, 1.0, align=8)  # scale
     w.pack("4f", *rgba)
@@ -344,6 +349,17 @@ def decode_triangle_points(data: bytes | memoryview) -> np.ndarray:
     if n:
         align(8)
     return np.frombuffer(buf, dtype="<f8", count=3 * n, offset=at).reshape(n, 3)
+
+
+def box_outlines(rects: np.ndarray, z: float = 0.0) -> np.ndarray:
+    """Four line segments per box (x0, y0, x1, y1) for a LINE_LIST: (8·N, 3) vertices."""
+    r = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
+    out = np.full((len(r), 8, 3), z)
+    corners = ((0, 1), (2, 1), (2, 1), (2, 3), (2, 3), (0, 3), (0, 3), (0, 1))
+    for k, (ix, iy) in enumerate(corners):
+        out[:, k, 0] = r[:, ix]
+        out[:, k, 1] = r[:, iy]
+    return out.reshape(-1, 3)
 
 
 def box_triangles(rects: np.ndarray, z: float = 0.0) -> np.ndarray:

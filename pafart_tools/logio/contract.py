@@ -13,6 +13,8 @@ TF_STATIC = "/tf_static"
 TRUTH_POSE = "/ground_truth/pose"
 TRUTH_WORLD = "/ground_truth/world"
 EVENTS = "/pafart/events"
+PLAN = "/pafart/plan"
+PARTITION = "/pafart/partition"
 
 TOPIC_TYPES = {
     SCAN: "sensor_msgs/msg/LaserScan",
@@ -23,6 +25,8 @@ TOPIC_TYPES = {
     TRUTH_POSE: "geometry_msgs/msg/PoseStamped",
     TRUTH_WORLD: "visualization_msgs/msg/MarkerArray",
     EVENTS: "std_msgs/msg/String",
+    PLAN: "nav_msgs/msg/Path",
+    PARTITION: "visualization_msgs/msg/MarkerArray",
 }
 
 # Obstacle markers: ns = obstacle id (the string the scenario names), id = 0, height 0.5 m,

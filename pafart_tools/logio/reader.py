@@ -18,13 +18,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..errors import LogError
-from ..types import Event, Scan, Step, WorldUpdate
+from ..types import Event, Partition, Plan, Scan, Step, WorldUpdate
 from . import codecs
 from . import contract as c
 from .chunks import chunks_in_order, iter_chunk_messages
 
 __all__ = ["LogReader", "TopicInfo", "open_log"]
+
+_STEP_ROLES = ("scan", "ir", "odom", "truth_pose")
 
 
 @dataclass(frozen=True)
@@ -49,7 +53,8 @@ class LogReader:
                  truth_world: str = c.TRUTH_WORLD, events: str = c.EVENTS) -> None:
         self.path = Path(path)
         self._roles = {scan: "scan", ir: "ir", odom: "odom", truth_pose: "truth_pose",
-                       truth_world: "truth_world", events: "events"}
+                       truth_world: "truth_world", events: "events", c.PLAN: "plan",
+                       c.PARTITION: "partition"}
         self._file = None
         self._reader = None
         self.metadata: dict[str, Any] = {}
@@ -124,8 +129,11 @@ class LogReader:
     # ---- records ---------------------------------------------------------------------------
 
     def records(self, start_ns: int | None = None, stop_ns: int | None = None,
-                roles: set[str] | None = None) -> Iterator[Step | WorldUpdate | Event]:
-        """Steps, world updates and events with stamps in ``[start_ns, stop_ns)``."""
+                roles: set[str] | None = None
+                ) -> Iterator[Step | WorldUpdate | Event | Plan | Partition]:
+        """Steps, world updates, events, and (goal mode) plans and partitions, with stamps in
+        ``[start_ns, stop_ns)``. ``roles`` limits them: scan, ir, odom, truth_pose,
+        truth_world, events, plan, partition."""
         if self._reader is None:
             raise LogError(f"{self.path}: read before open()")
         wanted = [t for t, r in self._roles.items() if roles is None or r in roles]
@@ -134,7 +142,7 @@ class LogReader:
         try:
             for topic, t, data in self._messages(wanted, start_ns, stop_ns):
                 role = self._roles[topic]
-                if pending and (t != stamp or role in ("truth_world", "events")):
+                if pending and (t != stamp or role not in _STEP_ROLES):
                     yield _step(stamp, pending)
                     pending = {}
                 stamp = t
@@ -146,6 +154,13 @@ class LogReader:
                     pending[role] = codecs.decode_pose_stamped(data)[1]
                 elif role == "truth_world":
                     yield _world(t, data)
+                elif role == "plan":
+                    message = codecs.typestore().deserialize_cdr(data, c.TOPIC_TYPES[c.PLAN])
+                    yield Plan(t, np.array([(p.pose.position.x, p.pose.position.y)
+                                            for p in message.poses]).reshape(-1, 2))
+                elif role == "partition":
+                    corners = codecs.decode_triangle_points(data)[:, :2].reshape(-1, 8, 2)
+                    yield Partition(t, np.concatenate([corners[:, 0], corners[:, 3]], axis=1))
                 else:
                     yield _event(t, data)
         except LogError:

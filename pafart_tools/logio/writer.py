@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import LogError
-from ..types import Event, Pose2D, Step, StepBatch, WorldUpdate
+from ..types import Event, Partition, Plan, Pose2D, Step, StepBatch, WorldUpdate
 from . import codecs
 from . import contract as c
 
@@ -183,8 +183,29 @@ class LogWriter:
                    codecs.serialize(ts.types["std_msgs/msg/String"](data=text),
                                     "std_msgs/msg/String"))
 
-    def write_record(self, record: Step | StepBatch | Event | WorldUpdate) -> None:
-        if isinstance(record, StepBatch):
+    def write_plan(self, plan: Plan) -> None:
+        T = codecs.typestore().types
+        sec, nsec = divmod(plan.stamp_ns, 1_000_000_000)
+        header = T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec), frame_id="map")
+        still = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+        poses = [T["geometry_msgs/msg/PoseStamped"](header=header, pose=T["geometry_msgs/msg/Pose"](
+            position=T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0),
+            orientation=still)) for x, y in np.asarray(plan.path).reshape(-1, 2)]
+        message = T["nav_msgs/msg/Path"](header=header, poses=poses)
+        self.write(c.PLAN, plan.stamp_ns, codecs.serialize(message, "nav_msgs/msg/Path"))
+
+    def write_partition(self, partition: Partition) -> None:
+        self.write(c.PARTITION, partition.stamp_ns, codecs.encode_triangle_marker(
+            partition.stamp_ns, "map", "partition", 0, codecs.box_outlines(partition.cells),
+            (0.4, 0.4, 0.4, 0.8), marker_type=codecs.LINE_LIST))
+
+    def write_record(self, record) -> None:
+        if isinstance(record, Plan):
+            self.write_plan(record)
+        elif isinstance(record, Partition):
+            self.write_partition(record)
+        elif isinstance(record, StepBatch):
             self.write_batch(record)
         elif isinstance(record, Step):
             self.write_step(record)

@@ -67,6 +67,11 @@ class Partition:
     def neighbours(self, cell: int) -> set[int]:
         return set(self._neighbours[cell])
 
+    @property
+    def version(self) -> int:
+        """Changes with every split and merge (leaf ids are never reused)."""
+        return self._next_id
+
     def __len__(self) -> int:
         return len(self._leaf_node)
 

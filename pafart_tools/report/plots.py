@@ -36,7 +36,8 @@ def _boxes(rects: np.ndarray, **style) -> PatchCollection:
 
 
 def draw_scene(ax: Axes, scene: TrialScene, bounds, gap: float, title: str = "") -> None:
-    """World (removed obstacles dashed), FARs with their security border gap, points, path."""
+    """World (removed obstacles dashed), FARs with their security border gap, points, path;
+    in goal mode also the partition cells and the POTF paths (purple)."""
     x0, y0, x1, y1 = bounds
     _box(ax, bounds, fill=False, ec="0.2", lw=1.5)
     for rect in scene.present.values():
@@ -51,6 +52,10 @@ def draw_scene(ax: Axes, scene: TrialScene, bounds, gap: float, title: str = "")
     if len(scene.points):
         ax.plot(scene.points[:, 0], scene.points[:, 1], ".", ms=0.8, color="tab:blue",
                 alpha=0.5, rasterized=True)
+    if len(scene.cells):
+        ax.add_collection(_boxes(np.asarray(scene.cells), fc="none", ec="0.6", lw=0.4))
+    for plan in scene.plans:
+        ax.plot(plan[:, 0], plan[:, 1], "-", lw=0.5, color="tab:purple", alpha=0.4)
     if len(scene.path):
         ax.plot(scene.path[:, 0], scene.path[:, 1], "-", lw=1.0, color="black")
     if scene.start is not None:

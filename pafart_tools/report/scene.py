@@ -12,7 +12,7 @@ import numpy as np
 from ..bundle import Bundle, BundleError
 from ..logio import codecs, open_log
 from ..perception import sensor_pose
-from ..types import Event, Pose2D, Step, WorldUpdate
+from ..types import Event, Partition, Plan, Pose2D, Step, WorldUpdate
 
 __all__ = ["TrialScene", "load_scenes", "map_snapshots"]
 
@@ -32,6 +32,8 @@ class TrialScene:
     points: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
     fars: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))
     end_ns: int = 0
+    plans: list[np.ndarray] = field(default_factory=list)  # goal mode: POTF paths
+    cells: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))  # partition at the end
 
 
 def map_snapshots(bundle_path: Path, stamps: list[int]) -> dict[int, np.ndarray]:
@@ -112,6 +114,12 @@ def load_scenes(bundle: Bundle) -> list[TrialScene]:
                 elif record.kind == "trial_end":
                     close(record.stamp_ns)
                     current = None
+            elif isinstance(record, Plan):
+                if current is not None:
+                    current.plans.append(record.path)
+            elif isinstance(record, Partition):
+                if current is not None:
+                    current.cells = record.cells
             elif isinstance(record, Step):
                 if current is None:
                     current = TrialScene(len(scenes), record.stamp_ns / 1e9,

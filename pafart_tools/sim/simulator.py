@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import cast_rays, disc_clearance
-from ..types import Event, Scan, Step, StepBatch, WorldUpdate
+from ..types import Event, Partition, Plan, Scan, Step, StepBatch, WorldUpdate
 from .scenario import Scenario, Trial
 from .world import World
 
@@ -111,6 +111,7 @@ class _Simulation:
         self.stamp_ns = 0
         self.games: dict = {}
         self._map_changed = False
+        self._cells_written = -1
         self.learner = None
         if any(t.waypoints is None for t in scenario.trials):
             from ..mapping import MapLearner
@@ -341,7 +342,7 @@ class _Simulation:
             if i == game.goal_cell:
                 success, reason = True, ""
                 break
-            previous = None
+            previous, plan = None, None
             for _ in range(nav.potf_max_runs):  # POTF: explore the model before the world
                 mover = BoxWorldMover(self._grown_fars(), inner, 1e-6, stop_distance=0.05,
                                       ignore_touching=True)
@@ -349,9 +350,16 @@ class _Simulation:
                 counts["predictive_aims"] += run.aims
                 counts["splits"] += run.splits
                 cells = [part.locate(*p) for p in run.path]
+                if run.success:
+                    plan = run.path
                 if run.success and cells == previous:
                     break
                 previous = cells if run.success else None
+            if plan is not None:
+                self._emit(Plan(self.stamp_ns, np.array(plan)))
+            if part.version != self._cells_written:
+                self._emit(Partition(self.stamp_ns, np.array(list(part.leaves().values()))))
+                self._cells_written = part.version
             i = part.locate(min(max(robot.ox, x0), x1), min(max(robot.oy, y0), y1))
             J = game.values()
             if math.isinf(J[i]):
