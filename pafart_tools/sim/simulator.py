@@ -265,6 +265,25 @@ class _Simulation:
         self._world_changed = self._world_changed or changed
         return self.stamp_ns < deadline
 
+    def _turn(self, robot: _Robot, turn: float, deadline: int, snap_to: float | None = None,
+              learn: bool = False) -> bool:
+        """Turn on the spot by ``turn`` rad at the maximum rate, one dt at a time (odometry
+        turns exactly); False past the deadline. ``snap_to`` sets the final true heading
+        exactly, against the rounding of the increments."""
+        max_turn = self.sc.robot.max_turn_rate * self.sc.robot.dt
+        while abs(turn) > _EPS:
+            delta = math.copysign(min(abs(turn), max_turn), turn)
+            robot.theta = _wrap(robot.theta + delta)
+            robot.otheta = _wrap(robot.otheta + delta)
+            turn -= delta
+            if snap_to is not None and abs(turn) <= _EPS:
+                robot.theta = snap_to
+            if not self._tick(robot, deadline):
+                return False
+            if learn:
+                self._learn_last(robot)
+        return True
+
     def _drive_to(self, robot: _Robot, wx: float, wy: float, deadline: int) -> str:
         spec = self.sc.robot
         self._world_changed = False
@@ -272,17 +291,8 @@ class _Simulation:
         if dist < _EPS:
             return "reached"
         heading = math.atan2(wy - robot.y, wx - robot.x)
-        turn = _wrap(heading - robot.theta)
-        max_turn = spec.max_turn_rate * spec.dt
-        while abs(turn) > _EPS:
-            delta = math.copysign(min(abs(turn), max_turn), turn)
-            robot.theta = _wrap(robot.theta + delta)
-            robot.otheta = _wrap(robot.otheta + delta)
-            turn -= delta
-            if abs(turn) <= _EPS:
-                robot.theta = heading
-            if not self._tick(robot, deadline):
-                return "timeout"
+        if not self._turn(robot, _wrap(heading - robot.theta), deadline, snap_to=heading):
+            return "timeout"
         remaining = dist
         allowed = self._allowed(robot)
         step_len = spec.max_speed * spec.dt
@@ -407,16 +417,8 @@ class _Simulation:
         if dist < _EPS:
             return "reached"
         heading = math.atan2(ty - robot.oy, tx - robot.ox)
-        turn = _wrap(heading - robot.otheta)
-        max_turn = spec.max_turn_rate * spec.dt
-        while abs(turn) > _EPS:
-            delta = math.copysign(min(abs(turn), max_turn), turn)
-            robot.theta = _wrap(robot.theta + delta)
-            robot.otheta = _wrap(robot.otheta + delta)
-            turn -= delta
-            if not self._tick(robot, deadline):
-                return "timeout"
-            self._learn_last(robot)
+        if not self._turn(robot, _wrap(heading - robot.otheta), deadline, learn=True):
+            return "timeout"
         allowed = self._allowed(robot)
         step_len = spec.max_speed * spec.dt
         while True:
