@@ -18,15 +18,20 @@ __all__ = [
     "ConfigError",
     "LogError",
     "MapError",
+    "MapLearner",
     "PafartError",
     "ScenarioError",
     "__version__",
+    "open_log",
 ]
 
-_LAZY = {"PAFARTNA": "fart"}
+# record() and replay() live in the modules of the same name: pafart_tools.record.record, ...
+_LAZY = {"PAFARTNA": "fart", "MapLearner": "mapping", "open_log": "logio"}
 
 if TYPE_CHECKING:
     from .fart import PAFARTNA
+    from .logio import open_log
+    from .mapping import MapLearner
 
 
 def __getattr__(name: str) -> object:
