@@ -150,10 +150,13 @@ class PartiGame:
         self.outcomes.forget(split)
         return split
 
-    def merge_free(self, blocked: Callable[[tuple], bool]) -> list[int]:
+    def merge_free(self, blocked: Callable[[tuple], bool],
+                   regions: list[tuple] | None = None) -> list[int]:
         """Dynamic cell merging: collapse sibling leaves (neither the goal) whose joint box no
         obstacle meets (``blocked(box)``) and that hold no real stuck outcome; repeat until
-        nothing merges. Returns the new cells; outcomes naming the old ones are forgotten."""
+        nothing merges. With ``regions`` (where FARs were removed or shrunk), only pairs whose
+        box meets one of them merge: the paper's "local" merging. Returns the new cells;
+        outcomes naming the old ones are forgotten."""
         merged = []
         changed = True
         while changed:
@@ -166,6 +169,10 @@ class PartiGame:
                     continue
                 a, b = self.partition.box(c), self.partition.box(s)
                 box = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+                if regions is not None and not any(
+                        r[0] <= box[2] and box[0] <= r[2] and r[1] <= box[3] and box[1] <= r[3]
+                        for r in regions):
+                    continue
                 if blocked(box) or any(box[0] <= x <= box[2] and box[1] <= y <= box[3]
                                        for x, y in self.real_stuck):
                     continue

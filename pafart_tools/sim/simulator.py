@@ -110,7 +110,7 @@ class _Simulation:
         self.ir_angles = scenario.ir.angle_increment * np.arange(scenario.ir.count)
         self.stamp_ns = 0
         self.games: dict = {}
-        self._map_changed = False
+        self._removed: list = []
         self._cells_written = -1
         self.learner = None
         if any(t.waypoints is None for t in scenario.trials):
@@ -321,8 +321,7 @@ class _Simulation:
         batch = self._queue[-1]
         step = batch.steps()[-1]
         events = self.learner.update(step, step.odom)
-        self._map_changed = self._map_changed or any(
-            e.kind in ("pruned", "shrunk", "split") for e in events)
+        self._removed += [e.rect for e in events if e.kind in ("pruned", "shrunk", "split")]
 
     def _grown_fars(self) -> np.ndarray:
         gap = self.sc.navigation.sbg * self.sc.robot.radius
@@ -383,7 +382,7 @@ class _Simulation:
             if j is None:
                 reason = "no action"
                 break
-            self._map_changed = False
+            self._removed = []
             outcome = self._aim(robot, part.centre(j), part.box(i), deadline)
             counts["real_aims"] += 1
             k = part.locate(min(max(robot.ox, x0), x1), min(max(robot.oy, y0), y1))
@@ -394,14 +393,14 @@ class _Simulation:
                     "trial": index, "pose": [robot.x, robot.y, robot.theta],
                     "aim": [i, j]}))
             game.outcomes.add(i, j, k)
-            if self._map_changed:  # FARs removed or shrunk: the world got simpler there
+            if self._removed:  # FARs removed or shrunk: the world got simpler there
                 fars = self._grown_fars()
 
                 def blocked(box, fars=fars) -> bool:
                     return bool(((fars[:, 0] < box[2]) & (fars[:, 2] > box[0])
                                  & (fars[:, 1] < box[3]) & (fars[:, 3] > box[1])).any())
 
-                counts["merges"] += len(game.merge_free(blocked))
+                counts["merges"] += len(game.merge_free(blocked, self._removed))
             if outcome == "timeout":
                 break
         return {**counts, "success": success, "timed_out": reason == "time limit",
