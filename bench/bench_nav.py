@@ -1,4 +1,5 @@
-"""Planning cost: one parti-game planning step (J_WC + choice) on partitions of growing size.
+"""Navigation cost: one parti-game planning step (J_WC + choice) on partitions of growing size,
+and the wall time of recording the paper's experiments in goal mode (POTF at every aim).
 
     python bench/bench_nav.py [--cells 100 300 1000]
 
@@ -10,11 +11,15 @@ from __future__ import annotations
 
 import argparse
 import platform
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 from pafart_tools.planning.partigame import PartiGame
+from pafart_tools.record import record
+from pafart_tools.scenarios import builtin_scenarios
 
 
 def main() -> None:
@@ -44,6 +49,16 @@ def main() -> None:
             game.choose(start, J)
             best = min(best, time.perf_counter() - t)
         print(f"{len(cells):>6} {actions:>8} {best * 1e3:>8.2f}")
+    print(f"\n{'goal-mode scenario':<32} {'trials':>6} {'reached':>7} {'seconds':>8}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, path in builtin_scenarios().items():
+            if not name.endswith("-goal"):
+                continue
+            start = time.perf_counter()
+            summary = record(path, Path(tmp) / "log.mcap")
+            seconds = time.perf_counter() - start
+            reached = sum(bool(t["success"]) for t in summary.trials)
+            print(f"{name:<32} {len(summary.trials):>6} {reached:>7} {seconds:>8.1f}")
 
 
 if __name__ == "__main__":

@@ -34,7 +34,7 @@ def main() -> None:
         repeated = dataclasses.replace(smoke, trials=(smoke.trials[0],) * args.repeat)
         rows = [(f"smoke x{args.repeat}", repeated)]
         rows += [(name, load_scenario(path)) for name, path in scenarios.items()
-                 if name.startswith("exp")]
+                 if name.startswith("exp") and not name.endswith("-goal")]  # goal mode: bench_nav
         record(smoke, out)  # warm-up: imports, numba cache, type store
         for name, sc in rows:
             best, scans = float("inf"), 0
