@@ -17,6 +17,7 @@ __all__ = [
     "largest_inner_subrect",
     "laser_triangle",
     "ray_box_distance",
+    "ray_box_entry",
     "ray_exit_distance",
     "rect_inside_triangle",
     "rect_slice",
@@ -69,6 +70,27 @@ def ray_exit_distance(origins: np.ndarray, directions: np.ndarray, bounds) -> np
 
 
 @njit(cache=True)
+def ray_box_entry(ox, oy, dx, dy, x0, y0, x1, y1):
+    """Slab test: the distance along the ray (ox, oy) + t·(dx, dy) to the closed box, 0 from
+    inside it, inf when the ray misses it."""
+    if dx != 0.0:
+        t1, t2 = (x0 - ox) / dx, (x1 - ox) / dx
+        tin, tout = min(t1, t2), max(t1, t2)
+    elif x0 <= ox <= x1:
+        tin, tout = -np.inf, np.inf
+    else:
+        return np.inf
+    if dy != 0.0:
+        t1, t2 = (y0 - oy) / dy, (y1 - oy) / dy
+        tin, tout = max(tin, min(t1, t2)), min(tout, max(t1, t2))
+    elif not y0 <= oy <= y1:
+        return np.inf
+    if tin <= tout and tout >= 0.0:
+        return max(tin, 0.0)
+    return np.inf
+
+
+@njit(cache=True)
 def _cast_kernel(origins, angles, boxes, bounds, max_range, out):
     """Slab test per beam and box, then the boundary exit; the same arithmetic as above."""
     x0, y0, x1, y1 = bounds[0], bounds[1], bounds[2], bounds[3]
@@ -80,20 +102,8 @@ def _cast_kernel(origins, angles, boxes, bounds, max_range, out):
             ty = (y1 - oy) / dy if dy > 0 else ((y0 - oy) / dy if dy < 0 else np.inf)
             best = max(min(tx, ty), 0.0)
             for k in range(boxes.shape[0]):
-                if dx != 0.0:
-                    t1, t2 = (boxes[k, 0] - ox) / dx, (boxes[k, 2] - ox) / dx
-                    tin, tout = min(t1, t2), max(t1, t2)
-                elif boxes[k, 0] <= ox <= boxes[k, 2]:
-                    tin, tout = -np.inf, np.inf
-                else:
-                    continue
-                if dy != 0.0:
-                    t1, t2 = (boxes[k, 1] - oy) / dy, (boxes[k, 3] - oy) / dy
-                    tin, tout = max(tin, min(t1, t2)), min(tout, max(t1, t2))
-                elif not boxes[k, 1] <= oy <= boxes[k, 3]:
-                    continue
-                if tin <= tout and tout >= 0.0:
-                    best = min(best, max(tin, 0.0))
+                best = min(best, ray_box_entry(ox, oy, dx, dy, boxes[k, 0], boxes[k, 1],
+                                               boxes[k, 2], boxes[k, 3]))
             out[i, b] = best if best <= max_range else np.inf
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .geometry import ray_box_entry
 from .types import Pose2D, Scan, WorldUpdate
 
 __all__ = [
@@ -330,22 +331,8 @@ def _beam_kernel(ox, oy, angles, ranges, range_max, boxes, tol):
                 ey = max(y0 - hy, 0.0, hy - y1)
                 if ex * ex + ey * ey <= tol * tol:
                     explained[k] = True
-            if crossing[k] or free <= 0:
-                continue
-            if dx != 0.0:
-                t1, t2 = (x0 - ox) / dx, (x1 - ox) / dx
-                tin, tout = min(t1, t2), max(t1, t2)
-            elif x0 <= ox <= x1:
-                tin, tout = -np.inf, np.inf
-            else:
-                continue
-            if dy != 0.0:
-                t1, t2 = (y0 - oy) / dy, (y1 - oy) / dy
-                tin, tout = max(tin, min(t1, t2)), min(tout, max(t1, t2))
-            elif not y0 <= oy <= y1:
-                continue
-            if tin <= tout and tout >= 0.0 and max(tin, 0.0) < free:
-                crossing[k] = True
+            if not crossing[k] and free > 0:
+                crossing[k] = ray_box_entry(ox, oy, dx, dy, x0, y0, x1, y1) < free
     return crossing, explained, hit
 
 

@@ -64,14 +64,6 @@ class CarmenSummary:
     params: dict[str, str] = field(default_factory=dict)
 
 
-def _open_text(path: Path):
-    with open(path, "rb") as f:
-        magic = f.read(2)
-    if magic == b"\x1f\x8b":
-        return gzip.open(path, "rt", encoding="utf-8", errors="replace")
-    return open(path, encoding="utf-8", errors="replace")
-
-
 def _stamp(text: str) -> int:
     value = float(text)
     if not math.isfinite(value):
@@ -176,10 +168,6 @@ def _numbers_many(lines: list[str]) -> list[np.ndarray]:
                 values[k] = np.nan
     cuts = np.searchsorted(line_of, np.arange(1, len(lines)))
     return np.split(values, cuts)
-
-
-def _numbers(line: str) -> np.ndarray:
-    return _numbers_many([line])[0]
 
 
 def _parse_laser(kind: str, v: np.ndarray, max_range: float):
@@ -384,8 +372,7 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
     placed.sort(key=lambda sr: sr[0].stamp_ns)
     groups: dict[tuple, list[tuple[CarmenScan, Pose2D]]] = {}
     for record, robot in placed:
-        key = (len(record.ranges), record.angle_min, record.angle_increment, record.max_range)
-        groups.setdefault(key, []).append((record, robot))
+        groups.setdefault(_shape(record), []).append((record, robot))
     lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
     for (_, angle_min, increment, own_limit), members in groups.items():
         limit = min(own_limit, max_range)
@@ -408,7 +395,7 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
         log.write_static_tf(placed[0][0].stamp_ns)
         run: list[tuple[CarmenScan, Pose2D]] = []
         for k, item in enumerate([*placed, None]):
-            if item is not None and (not run or _same_shape(run[0][0], item[0])):
+            if item is not None and (not run or _shape(run[0][0]) == _shape(item[0])):
                 run.append(item)
                 continue
             first = run[0][0]
@@ -426,22 +413,6 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
     return summary
 
 
-def _same_shape(a: CarmenScan, b: CarmenScan) -> bool:
-    return (len(a.ranges), a.angle_min, a.angle_increment, a.max_range) == \
-        (len(b.ranges), b.angle_min, b.angle_increment, b.max_range)
-
-
-def _compose(robot: Pose2D, mount: Pose2D) -> Pose2D:
-    c, s = math.cos(robot.theta), math.sin(robot.theta)
-    return Pose2D(robot.x + c * mount.x - s * mount.y, robot.y + s * mount.x + c * mount.y,
-                  robot.theta + mount.theta)
-
-
-def _grow_bounds(record: CarmenScan, pose: Pose2D, lo: np.ndarray, hi: np.ndarray) -> None:
-    r = record.ranges
-    ok = np.isfinite(r) & (r < record.max_range)
-    a = pose.theta + record.angle_min + record.angle_increment * np.arange(len(r))[ok]
-    xs = np.concatenate([[pose.x], pose.x + r[ok] * np.cos(a)])
-    ys = np.concatenate([[pose.y], pose.y + r[ok] * np.sin(a)])
-    lo[0], lo[1] = min(lo[0], xs.min()), min(lo[1], ys.min())
-    hi[0], hi[1] = max(hi[0], xs.max()), max(hi[1], ys.max())
+def _shape(scan: CarmenScan) -> tuple:
+    """What scans must share to be written as one batch."""
+    return len(scan.ranges), scan.angle_min, scan.angle_increment, scan.max_range

@@ -194,10 +194,6 @@ def _inside(rect: Rect, bounds: Rect) -> bool:
         and rect[3] <= bounds[3]
 
 
-def _point_in(x: float, y: float, rect: Rect, pad: float = 0.0) -> bool:
-    return rect[0] - pad < x < rect[2] + pad and rect[1] - pad < y < rect[3] + pad
-
-
 def _disc_hits(x: float, y: float, r: float, rect: Rect) -> bool:
     dx = max(rect[0] - x, 0.0, x - rect[2])
     dy = max(rect[1] - y, 0.0, y - rect[3])
