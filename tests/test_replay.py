@@ -17,6 +17,7 @@ from pafart_tools.bundle import BUNDLE_FILES, TIMING_KEYS, read_bundle
 from pafart_tools.metrics import false_occupied_area
 from pafart_tools.record import record
 from pafart_tools.replay import replay
+from pafart_tools.sim import load_scenario
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +35,10 @@ def paper_runs(tmp_path_factory: pytest.TempPathFactory) -> dict:
 # Measured with `pafart replay --pose truth` (the map, not dead reckoning): on Experiments 1 and
 # 3 pafartna keeps 0.18 m² of false area, a FAR spanning the room's north-east corner (the walls'
 # own returns fall in its slice, so Section V cannot shrink it) and 3 mm-noise slivers along the
-# walls, against about 2 m² that fartna keeps: 8-9 %, above the 5 % bar.
+# walls, against about 2 m² that fartna keeps: 8-9 %, above the 5 % bar. That residual is
+# FARTNA's own false area away from the removed objects, to the last digit
+# (test_pafartna_keeps_only_what_fartna_keeps_away_from_removed_objects): the bar measures
+# how much of a world's false area its removed objects make, not the removal perception.
 BELOW_5_PERCENT = {"exp2-object-removed", "exp4-path-opened"}
 
 
@@ -55,6 +59,33 @@ def test_pafartna_rejects_removed_objects_and_preserves_the_rest(paper_runs, nam
 def test_false_area_below_5_percent_of_fartna(paper_runs, name: str) -> None:
     pa, fa = paper_runs[name, "pafartna"].summary, paper_runs[name, "fartna"].summary
     assert pa["false_occupied_area"] < 0.05 * fa["false_occupied_area"]
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_pafartna_keeps_only_what_fartna_keeps_away_from_removed_objects(paper_runs,
+                                                                         name: str) -> None:
+    """Of FARTNA's false area, pafartna keeps only the part its removed objects did not make."""
+    from pafart_tools.report.scene import map_snapshots
+
+    fa = paper_runs[name, "fartna"]
+    fars = map_snapshots(fa.path, [2**62])[2**62]
+    scenario = load_scenario(SCENARIOS[name])
+    present = {o.id: o.rect for o in scenario.obstacles}
+    gone = []
+    for change in (c for trial in scenario.trials for c in trial.changes):
+        gone += [present.pop(oid) for oid in change.remove]
+        present |= {o.id: o.rect for o in change.add}
+    gone, present = np.array(gone), np.array(list(present.values()))
+    g, tol = gone[None], 0.05
+    touching = ((fars[:, None, 0] <= g[..., 2] + tol) & (fars[:, None, 2] >= g[..., 0] - tol)
+                & (fars[:, None, 1] <= g[..., 3] + tol) & (fars[:, None, 3] >= g[..., 1] - tol))
+    away = ~touching.any(axis=1)
+    assert not away.all()  # FARTNA keeps FARs of the removed objects
+    fartna_away = false_occupied_area(fars[away], present, scenario.bounds,
+                                      fa.info["gap"])
+    pafartna = paper_runs[name, "pafartna"].summary["false_occupied_area"]
+    assert pafartna <= fartna_away + 0.01
+    assert fa.summary["false_occupied_area"] > fartna_away + 0.5
 
 
 def test_hidden_objects_are_preserved(paper_runs) -> None:
