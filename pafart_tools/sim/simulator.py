@@ -420,12 +420,13 @@ class _Simulation:
             return "timeout"
         allowed = self._allowed(robot)
         step_len = spec.max_speed * spec.dt
+        overshoot = 1e-6
         while True:
             if self._world_changed:
                 allowed = self._allowed(robot)
                 self._world_changed = False
             remaining = math.hypot(tx - robot.ox, ty - robot.oy)
-            exit_at = _exit_distance(robot.ox, robot.oy, robot.otheta, cell_box) + 1e-6
+            exit_at = _exit_distance(robot.ox, robot.oy, robot.otheta, cell_box) + overshoot
             s = min(step_len, remaining, exit_at)
             blocked = s > allowed
             if blocked:
@@ -440,7 +441,12 @@ class _Simulation:
             if s >= remaining - _EPS:
                 return "reached"
             if s >= exit_at - 1e-9:
-                return "left"
+                x0, y0, x1, y1 = cell_box
+                if not (x0 <= robot.ox < x1 and y0 <= robot.oy < y1):
+                    return "left"
+                # Odometry noise fell short of the edge: drive on until the robot believes it
+                # has left (else the aim would be recorded as staying in its own cell).
+                overshoot = 1e-3
 
     def _allowed(self, robot: _Robot) -> float:
         spec = self.sc.robot
