@@ -136,3 +136,36 @@ def test_paper_experiments_run_in_goal_mode(name: str) -> None:
         pass
     assert len(summary.trials) == len(sc.trials)
     assert all(t["success"] for t in summary.trials), summary.trials
+
+
+@pytest.mark.parametrize("name", ["smoke-goal", "exp4-path-opened-goal"])
+def test_no_real_aim_before_a_predictive_arrival(name: str) -> None:
+    """POTF: each real aim follows a predictive run that arrived (its path is on /pafart/plan)."""
+    from pafart_tools.types import Plan
+
+    summary, plans, per_trial = SimSummary(), 0, []
+    for item in simulate(load_scenario(SCENARIOS[name]), summary=summary):
+        if isinstance(item, Plan):
+            assert len(item.path) >= 2
+            plans += 1
+        elif isinstance(item, Event) and item.kind == "trial_end":
+            per_trial.append(plans)
+            plans = 0
+    assert per_trial == [t["real_aims"] for t in summary.trials]
+
+
+def test_with_a_perfect_map_no_real_stuck_occurs(monkeypatch) -> None:
+    """POTF on a model that is the true world, grown by more than the robot's radius plus its
+    stopping distance: the real robot never detects an obstacle ahead."""
+    from pafart_tools.sim import simulator
+
+    sc = load_scenario(SCENARIOS["exp3-five-trials-goal"])
+    gap = sc.robot.radius + sc.robot.stop_distance + 0.05
+    sc = dataclasses.replace(sc, navigation=dataclasses.replace(
+        sc.navigation, sbg=gap / sc.robot.radius))
+    monkeypatch.setattr(simulator._Simulation, "_grown_fars",
+                        lambda self: self.world.boxes + np.array([-gap, -gap, gap, gap]))
+    summary = SimSummary()
+    for _ in simulate(sc, summary=summary):
+        pass
+    assert all(t["success"] and t["stuck_count"] == 0 for t in summary.trials), summary.trials

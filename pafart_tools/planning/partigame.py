@@ -150,6 +150,16 @@ class PartiGame:
         self.outcomes.forget(split)
         return split
 
+    def forget_regions(self, regions: list[tuple], stuck_reach: float) -> None:
+        """The model changed in ``regions`` (FARs removed or shrunk): forget the outcomes of
+        the cells meeting them, and the real stuck points within ``stuck_reach`` of them."""
+        def meets(box, grow=0.0) -> bool:
+            return any(r[0] - grow <= box[2] and box[0] <= r[2] + grow
+                       and r[1] - grow <= box[3] and box[1] <= r[3] + grow for r in regions)
+
+        self.outcomes.forget([c for c, box in self.partition.leaves().items() if meets(box)])
+        self.real_stuck = {p for p in self.real_stuck if not meets((*p, *p), stuck_reach)}
+
     def merge_free(self, blocked: Callable[[tuple], bool],
                    regions: list[tuple] | None = None) -> list[int]:
         """Dynamic cell merging: collapse sibling leaves (neither the goal) whose joint box no

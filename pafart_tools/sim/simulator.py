@@ -351,6 +351,8 @@ class _Simulation:
             if i == game.goal_cell:
                 success, reason = True, ""
                 break
+            if self._removed:
+                counts["merges"] += self._simplify(game, gap)
             previous, plan = None, None
             for _ in range(nav.potf_max_runs):  # POTF: explore the model before the world
                 mover = BoxWorldMover(self._grown_fars(), inner, 1e-6, stop_distance=0.05,
@@ -364,8 +366,10 @@ class _Simulation:
                 if run.success and cells == previous:
                     break
                 previous = cells if run.success else None
-            if plan is not None:
-                self._emit(Plan(self.stamp_ns, np.array(plan)))
+            if plan is None:  # POTF: the real robot moves only after a predictive arrival
+                reason = "no predictive arrival"
+                break
+            self._emit(Plan(self.stamp_ns, np.array(plan)))
             if part.version != self._cells_written:
                 self._emit(Partition(self.stamp_ns, np.array(list(part.leaves().values()))))
                 self._cells_written = part.version
@@ -382,7 +386,6 @@ class _Simulation:
             if j is None:
                 reason = "no action"
                 break
-            self._removed = []
             outcome = self._aim(robot, part.centre(j), part.box(i), deadline)
             counts["real_aims"] += 1
             k = part.locate(min(max(robot.ox, x0), x1), min(max(robot.oy, y0), y1))
@@ -393,18 +396,26 @@ class _Simulation:
                     "trial": index, "pose": [robot.x, robot.y, robot.theta],
                     "aim": [i, j]}))
             game.outcomes.add(i, j, k)
-            if self._removed:  # FARs removed or shrunk: the world got simpler there
-                fars = self._grown_fars()
-
-                def blocked(box, fars=fars) -> bool:
-                    return bool(((fars[:, 0] < box[2]) & (fars[:, 2] > box[0])
-                                 & (fars[:, 1] < box[3]) & (fars[:, 3] > box[1])).any())
-
-                counts["merges"] += len(game.merge_free(blocked, self._removed))
             if outcome == "timeout":
                 break
         return {**counts, "success": success, "timed_out": reason == "time limit",
                 "reason": reason, "cells": len(part)}
+
+    def _simplify(self, game, gap: float) -> int:
+        """FARs were removed or shrunk since the last plan (at a trial start too): the world got
+        simpler there. What parti-game learned about cells meeting those regions is void, and
+        cells there merge (Section VI); returns the number of merges."""
+        spec = self.sc.robot
+        regions = [(x0 - gap, y0 - gap, x1 + gap, y1 + gap) for x0, y0, x1, y1 in self._removed]
+        self._removed = []
+        game.forget_regions(regions, spec.radius + spec.stop_distance)
+        fars = self._grown_fars()
+
+        def blocked(box) -> bool:
+            return bool(((fars[:, 0] < box[2]) & (fars[:, 2] > box[0])
+                         & (fars[:, 1] < box[3]) & (fars[:, 3] > box[1])).any())
+
+        return len(game.merge_free(blocked, regions))
 
     def _aim(self, robot: _Robot, target, cell_box, deadline: int) -> str:
         """A real aim: turn toward the target, drive straight until the robot (by its
