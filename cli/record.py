@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import click
 from pafart_tools.logio.describe import describe_log
 from pafart_tools.record import record
 from pafart_tools.scenarios import builtin_scenarios, resolve_scenario
+from pafart_tools.settings import apply_settings
 from pafart_tools.sim import load_scenario
 
 
@@ -18,11 +20,21 @@ from pafart_tools.sim import load_scenario
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="Log to write (MCAP); written atomically.")
 @click.option("--seed", type=int, default=None, help="Override the scenario's seed.")
-def record_command(scenario: str, output: Path, seed: int | None) -> None:
+@click.option("--model", type=click.Choice(["pafartna", "fartna"]), default=None,
+              help="Goal mode: the online map learner (default: the scenario's [navigation] "
+                   "model, else pafartna).")
+@click.option("--set", "settings", multiple=True, metavar="NAME=VALUE",
+              help="Goal mode: set a [navigation] parameter, e.g. --set sbg=0.9 (repeatable): "
+                   "model, sbg, min_cell_size, potf_max_runs, unit_cost, max_aims, "
+                   "initial_splits.")
+def record_command(scenario: str, output: Path, seed: int | None, model: str | None,
+                   settings: tuple[str, ...]) -> None:
     """Simulate SCENARIO and write its log.
 
     SCENARIO is a scenario file (.toml, format 1) or the name of a built-in scenario
     (datasets/scenarios/), e.g. `pafart record exp2-object-removed -o exp2.mcap`.
+    Trials without waypoints navigate to their goal (goal mode):
+    `pafart record exp4-path-opened-goal --model fartna -o exp4-fartna.mcap`.
     """
     path = resolve_scenario(scenario)
     if not path.exists():
@@ -30,6 +42,8 @@ def record_command(scenario: str, output: Path, seed: int | None) -> None:
         raise click.BadParameter(f"no file {scenario!r} and no built-in scenario of that name "
                                  f"(built-in: {names})", param_hint="SCENARIO")
     sc = load_scenario(path)
+    navigation = apply_settings(sc.navigation, settings + ((f"model={model}",) if model else ()))
+    sc = dataclasses.replace(sc, navigation=navigation)
     with click.progressbar(length=len(sc.trials), label=f"recording {sc.name}",
                            file=click.get_text_stream("stderr"), show_pos=True) as bar:
         done = [0]

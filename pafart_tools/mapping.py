@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, fields, replace
-from typing import Any, NamedTuple
+from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -32,6 +32,7 @@ from .perception import (
     scan_points_unit,
     sensor_pose,
 )
+from .settings import apply_settings
 from .types import Pose2D, Step
 
 __all__ = ["MODELS", "LearnerParams", "MapEvent", "MapLearner", "parse_settings"]
@@ -91,26 +92,7 @@ class LearnerParams:
 
 def parse_settings(settings: Iterable[str], base: LearnerParams | None = None) -> LearnerParams:
     """Apply ``name=value`` strings; unknown names are refused with the list of valid ones."""
-    known = {f.name: f for f in fields(LearnerParams)}
-    changes: dict[str, Any] = {}
-    for item in settings:
-        name, sep, text = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise ConfigError(f"--set {item!r}: expected name=value")
-        if name not in known:
-            raise ConfigError(f"--set {name}: unknown parameter; valid: {', '.join(known)}")
-        kind = type(getattr(LearnerParams(), name))
-        try:
-            if kind is bool:
-                if text.strip().lower() not in ("true", "false", "1", "0", "yes", "no"):
-                    raise ValueError
-                changes[name] = text.strip().lower() in ("true", "1", "yes")
-            else:
-                changes[name] = kind(text)
-        except ValueError:
-            raise ConfigError(f"--set {name}={text}: not a valid {kind.__name__}") from None
-    return replace(base or LearnerParams(), **changes)
+    return apply_settings(base or LearnerParams(), settings)
 
 
 class MapEvent(NamedTuple):

@@ -27,6 +27,7 @@ def scenario_metadata(scenario: Scenario, seed: int) -> dict:
         "laser": {**asdict(scenario.laser), "frame_id": "laser"},
         "ir": {**asdict(scenario.ir), "frame_id": "base_link"},
         "seed": seed,
+        "navigation": asdict(scenario.navigation),
         "trials": [
             {"start": list(t.start), "goal": list(t.goal) if t.goal else None,
              "waypoints": [list(w) for w in t.waypoints] if t.waypoints else None,

@@ -78,6 +78,28 @@ def test_goal_mode_records(tmp_path: Path) -> None:
     assert "ok" in info.stdout  # the trial reached its goal
 
 
+def test_navigation_model_and_parameters_from_the_command_line(tmp_path: Path) -> None:
+    from pafart_tools.logio import open_log
+
+    scenario = tmp_path / "goal.toml"
+    scenario.write_text(BASE.replace("waypoints = [[3.0, 0.5]]", "goal = [3, 3, 3.5, 3.5]"))
+    out = tmp_path / "o.mcap"
+    result = CliRunner().invoke(cli, ["record", str(scenario), "-o", str(out), "--model",
+                                      "fartna", "--set", "sbg=0.8", "--set", "initial_splits=2"])
+    assert result.exit_code == 0, result.output
+    with open_log(out) as log:
+        navigation = log.metadata["navigation"]
+    assert (navigation["model"], navigation["sbg"], navigation["initial_splits"]) == \
+        ("fartna", 0.8, 2)
+    for bad, message in (("bogus=1", "unknown parameter; valid: model, sbg"),
+                         ("sbg=-1", "sbg = -1.0 is out of range"),
+                         ("max_aims=many", "not a valid int")):
+        gone = tmp_path / "bad.mcap"
+        result = CliRunner().invoke(cli, ["record", str(scenario), "-o", str(gone), "--set", bad])
+        assert result.exit_code == 2 and message in result.stderr and not gone.exists()
+        assert len(result.stderr.strip().splitlines()) == 1
+
+
 def test_navigation_table_is_validated(tmp_path: Path) -> None:
     scenario = tmp_path / "nav.toml"
     scenario.write_text(BASE + "[navigation]\nmodel = \"grid\"\n")

@@ -73,12 +73,12 @@ def test_cells_merge_where_fars_were_removed(runs, name: str) -> None:
 
 
 def test_unchanged_trials_are_near_optimal(tmp_path: Path) -> None:
-    """Trials after the first in a world that did not change: path <= 1.5 x the shortest
-    collision-free path (replay's optimal_length, the visibility graph)."""
+    """Trials in which the world does not change (the first, from an empty model, included):
+    path <= 1.5 x the shortest collision-free path (replay's optimal_length)."""
     checked = 0
     for name in GOAL:
         scenario = load_scenario(SCENARIOS[name])
-        unchanged = [k for k, trial in enumerate(scenario.trials) if k and not trial.changes]
+        unchanged = [k for k, trial in enumerate(scenario.trials) if not trial.changes]
         if not unchanged:
             continue
         log = tmp_path / f"{name}.mcap"
@@ -87,4 +87,4 @@ def test_unchanged_trials_are_near_optimal(tmp_path: Path) -> None:
         for k in unchanged:
             assert trials[k]["success"] and trials[k]["ratio"] <= 1.5, trials[k]
             checked += 1
-    assert checked > 0
+    assert checked >= len(GOAL)

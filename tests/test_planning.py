@@ -6,6 +6,7 @@ import heapq
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -242,3 +243,13 @@ def test_cells_merge_where_nothing_blocks() -> None:
     # with the wall gone, everything but the goal's own cuts collapses
     game.merge_free(lambda box: False)
     assert len(game.partition) <= 5
+
+
+def test_initial_partition_halves_every_cell_but_the_goal() -> None:
+    plain = PartiGame((0.0, 0.0, 7.2, 7.0), GOAL)
+    game = PartiGame((0.0, 0.0, 7.2, 7.0), GOAL, initial_splits=2)
+    assert len(game.partition) == 1 + 4 * (len(plain.partition) - 1)
+    assert game.partition.box(game.goal_cell) == GOAL
+    area = sum((b[2] - b[0]) * (b[3] - b[1]) for b in game.partition.leaves().values())
+    assert area == pytest.approx(7.2 * 7.0)
+

@@ -94,12 +94,17 @@ class PartiGame:
     goal: tuple[float, float, float, float]
     min_cell_size: float = 0.1
     unit_cost: bool = False
+    initial_splits: int = 0  # the initial partition: every cell but the goal halved this often
     partition: Partition = field(init=False)
     outcomes: Outcomes = field(default_factory=Outcomes)
     real_stuck: set[tuple[float, float]] = field(default_factory=set)
 
     def __post_init__(self) -> None:
         self.partition = Partition(self.bounds, self.goal)
+        for _ in range(self.initial_splits):
+            for c, (x0, y0, x1, y1) in sorted(self.partition.leaves().items()):
+                if c != self.goal_cell and max(x1 - x0, y1 - y0) / 2 >= self.min_cell_size:
+                    self.partition.split(c)
 
     @property
     def goal_cell(self) -> int:

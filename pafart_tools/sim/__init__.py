@@ -1,7 +1,8 @@
 """The built-in 2-D simulator: scenarios, the changing world, the robot and its sensors."""
 
-from .scenario import Scenario, load_scenario, parse_scenario
+from .scenario import NavigationSpec, Scenario, load_scenario, parse_scenario
 from .simulator import SimSummary, simulate
 from .world import World
 
-__all__ = ["Scenario", "SimSummary", "World", "load_scenario", "parse_scenario", "simulate"]
+__all__ = ["NavigationSpec", "Scenario", "SimSummary", "World", "load_scenario", "parse_scenario",
+           "simulate"]

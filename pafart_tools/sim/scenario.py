@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import ScenarioError
+from ..errors import ConfigError, ScenarioError
 
 __all__ = [
     "Change",
@@ -104,6 +104,16 @@ class NavigationSpec:
     potf_max_runs: int = 3  # predictive runs per real aim (stops early on a stable path)
     unit_cost: bool = False  # parti-game cost between cells: centre distance, or 1
     max_aims: int = 2000  # real aims per trial before it is declared failed
+    initial_splits: int = 0  # initial partition: every cell but the goal halved this often
+
+    def __post_init__(self) -> None:
+        checks = {"model": self.model in ("pafartna", "fartna"), "sbg": self.sbg >= 0,
+                  "min_cell_size": self.min_cell_size > 0, "potf_max_runs": self.potf_max_runs >= 1,
+                  "max_aims": self.max_aims >= 1, "initial_splits": 0 <= self.initial_splits <= 8}
+        for name, ok in checks.items():
+            if not ok:
+                raise ConfigError(f"navigation parameter {name} = {getattr(self, name)!r} is out "
+                                  "of range")
 
 
 @dataclass(frozen=True)
@@ -145,7 +155,7 @@ class _Checker:
         return value
 
     def number(self, value: Any, path: str, *, low: float | None = None, positive=False,
-               integer=False) -> float:
+               integer=False, high: float | None = None) -> float:
         kinds = (int,) if integer else (int, float)
         if isinstance(value, bool) or not isinstance(value, kinds):
             raise self.fail(path, f"must be {'an integer' if integer else 'a number'}, "
@@ -156,6 +166,8 @@ class _Checker:
             raise self.fail(path, f"must be > 0, got {value}")
         if low is not None and value < low:
             raise self.fail(path, f"must be >= {low}, got {value}")
+        if high is not None and value > high:
+            raise self.fail(path, f"must be <= {high}, got {value}")
         return value
 
     def string(self, value: Any, path: str) -> str:
@@ -313,10 +325,13 @@ def _navigation(check: _Checker, raw: Any) -> NavigationSpec:
         min_cell_size=float(check.number(raw.get("min_cell_size", d.min_cell_size),
                                          "navigation.min_cell_size", positive=True)),
         potf_max_runs=int(check.number(raw.get("potf_max_runs", d.potf_max_runs),
-                                       "navigation.potf_max_runs", integer=True, low=0)),
+                                       "navigation.potf_max_runs", integer=True, low=1)),
         unit_cost=unit,
         max_aims=int(check.number(raw.get("max_aims", d.max_aims), "navigation.max_aims",
                                   integer=True, low=1)),
+        initial_splits=int(check.number(raw.get("initial_splits", d.initial_splits),
+                                        "navigation.initial_splits", integer=True, low=0,
+                                        high=8)),
     )
 
 

@@ -334,7 +334,8 @@ class _Simulation:
         game = self.games.get(trial.goal)
         if game is None:
             game = self.games[trial.goal] = PartiGame(self.sc.bounds, trial.goal,
-                                                      nav.min_cell_size, nav.unit_cost)
+                                                      nav.min_cell_size, nav.unit_cost,
+                                                      nav.initial_splits)
         x0, y0, x1, y1 = self.sc.bounds
         gap = nav.sbg * spec.radius
         inner = (x0 + gap, y0 + gap, x1 - gap, y1 - gap)
