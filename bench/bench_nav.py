@@ -1,6 +1,9 @@
 """Navigation cost: one parti-game planning step (J_WC + choice) on partitions of growing size,
 and the wall time of recording the paper's experiments in goal mode (POTF at every aim).
 
+"step ms" reuses the partition's arrays (kept until the next split or merge); "+ arrays ms"
+is J_WC with them built again, as after a split.
+
     python bench/bench_nav.py [--cells 100 300 1000]
 
 The partition is the paper's 7.2 m x 7.0 m world, split at random down to the requested number
@@ -28,7 +31,7 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     print(f"# {platform.machine()}, Python {platform.python_version()}; best of 5")
-    print(f"{'cells':>6} {'actions':>8} {'step ms':>8}")
+    print(f"{'cells':>6} {'actions':>8} {'step ms':>8} {'+ arrays ms':>11}")
     for target in args.cells:
         game = PartiGame((0.0, 0.0, 7.2, 7.0), (6.2, 6.0, 6.8, 6.6), min_cell_size=0.01)
         while len(game.partition) < target:
@@ -48,7 +51,13 @@ def main() -> None:
             J = game.values()
             game.choose(start, J)
             best = min(best, time.perf_counter() - t)
-        print(f"{len(cells):>6} {actions:>8} {best * 1e3:>8.2f}")
+        rebuild = float("inf")  # after a split: the partition's arrays are built again
+        for _ in range(5):
+            game._graph_cache = None
+            t = time.perf_counter()
+            game.values()
+            rebuild = min(rebuild, time.perf_counter() - t)
+        print(f"{len(cells):>6} {actions:>8} {best * 1e3:>8.2f} {rebuild * 1e3:>11.2f}")
     print(f"\n{'goal-mode scenario':<32} {'trials':>6} {'reached':>7} {'seconds':>8}")
     with tempfile.TemporaryDirectory() as tmp:
         for name, path in builtin_scenarios().items():

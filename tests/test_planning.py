@@ -253,3 +253,25 @@ def test_initial_partition_halves_every_cell_but_the_goal() -> None:
     area = sum((b[2] - b[0]) * (b[3] - b[1]) for b in game.partition.leaves().values())
     assert area == pytest.approx(7.2 * 7.0)
 
+
+@settings(max_examples=60, deadline=None)
+@given(splits=st.integers(0, 60), seed=st.integers(0, 2**31 - 1), unit=st.booleans())
+def test_array_minimax_equals_the_reference(splits: int, seed: int, unit: bool) -> None:
+    """PartiGame.values (numba, arrays) gives minimax_costs's J_WC exactly, on random
+    partitions with random outcomes (stuck ones included)."""
+    rng = np.random.default_rng(seed)
+    game = PartiGame((0.0, 0.0, 7.2, 7.0), GOAL, min_cell_size=0.01, unit_cost=unit)
+    for _ in range(splits):
+        cells = [c for c in game.partition.leaves() if c != game.goal_cell]
+        game.partition.split(int(rng.choice(cells)))
+    cells = sorted(game.partition.leaves())
+    for i in cells:
+        for j in sorted(game.partition.neighbours(i)):
+            for _ in range(int(rng.integers(0, 3))):
+                game.outcomes.add(i, j, int(rng.choice([i, j, *cells])))
+    if splits:
+        game.outcomes.forget([int(rng.choice(cells))])
+    expected = minimax_costs(cells, game.partition.neighbours, game.outcomes, game.goal_cell,
+                             game.cost)
+    assert game.values() == expected
+

@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from ..geometry import disc_clearance
-from .minimax import Outcomes, minimax_costs
+from .minimax import Outcomes, minimax_costs_arrays
 from .partition import Partition
 
 __all__ = ["BoxWorldMover", "Mover", "NavigationResult", "PartiGame", "navigate"]
@@ -98,6 +98,7 @@ class PartiGame:
     partition: Partition = field(init=False)
     outcomes: Outcomes = field(default_factory=Outcomes)
     real_stuck: set[tuple[float, float]] = field(default_factory=set)
+    _graph_cache: tuple | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.partition = Partition(self.bounds, self.goal)
@@ -114,11 +115,33 @@ class PartiGame:
         """c(i, k): distance between cell centres (or 1 with ``unit_cost``)."""
         if self.unit_cost:
             return 0.0 if i == k else 1.0
-        return math.dist(self.partition.centre(i), self.partition.centre(k))
+        (xi, yi), (xk, yk) = self.partition.centre(i), self.partition.centre(k)
+        dx, dy = xi - xk, yi - yk
+        return math.sqrt(dx * dx + dy * dy)
 
     def values(self) -> dict[int, float]:
-        return minimax_costs(self.partition.leaves(), self.partition.neighbours, self.outcomes,
-                             self.goal_cell, self.cost)
+        """J_WC for every cell (``minimax_costs`` in numba, over arrays kept per partition)."""
+        cells, index_of, ptr, neighbours, centres = self._graph()
+        J = minimax_costs_arrays(index_of, ptr, neighbours, centres, self.outcomes.triples(),
+                                 int(index_of[self.goal_cell]), self.unit_cost)
+        return dict(zip(cells, J.tolist(), strict=True))
+
+    def _graph(self) -> tuple:
+        """The partition as arrays: cell ids, id -> index, neighbour CSR, centres."""
+        part = self.partition
+        if self._graph_cache is None or self._graph_cache[0] != part.version:
+            cells = sorted(part.leaves())
+            index_of = np.full(part.version, -1, dtype=np.int64)
+            index_of[cells] = np.arange(len(cells))
+            lists = [sorted(part.neighbours(c)) for c in cells]
+            ptr = np.zeros(len(cells) + 1, dtype=np.int64)
+            ptr[1:] = np.cumsum([len(n) for n in lists])
+            flat = [n for group in lists for n in group]
+            neighbours = index_of[np.array(flat, dtype=np.int64)] if flat else \
+                np.empty(0, dtype=np.int64)
+            centres = np.array([part.centre(c) for c in cells], dtype=np.float64)
+            self._graph_cache = (part.version, (cells, index_of, ptr, neighbours, centres))
+        return self._graph_cache[1]
 
     def action_value(self, i: int, j: int, J: dict[int, float]) -> float:
         ks = self.outcomes.get(i, j)
