@@ -22,7 +22,11 @@ from .replay import format_value
               help="HTML file to write; its PNGs go to <name>_figures/ beside it.")
 @click.option("--save-table", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the comparison table as .csv, .md or .tex.")
-def report_command(bundles: tuple[Path, ...], output: Path, save_table: Path | None) -> None:
+@click.option("--save-trials", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the per-trial table (path length, optimal, ratio, splits, "
+                   "merges...) as .csv, .md or .tex.")
+def report_command(bundles: tuple[Path, ...], output: Path, save_table: Path | None,
+                   save_trials: Path | None) -> None:
     """Draw BUNDLES: maps per trial, metrics over time, and a table comparing them."""
     with click.progressbar(length=1, label="drawing", file=click.get_text_stream("stderr")) as bar:
         state = [0]
@@ -32,11 +36,13 @@ def report_command(bundles: tuple[Path, ...], output: Path, save_table: Path | N
             bar.update(done - state[0])
             state[0] = done
 
-        result = build_report(bundles, output, save_table, progress=progress)
+        result = build_report(bundles, output, save_table, progress=progress,
+                              save_trials_to=save_trials)
     click.echo(f"Wrote {result.html} and {len(result.figures)} figure(s) in "
                f"{result.figures[0].parent if result.figures else '-'}")
-    if save_table:
-        click.echo(f"Wrote {save_table}")
+    for table in (save_table, save_trials):
+        if table:
+            click.echo(f"Wrote {table}")
 
 
 @click.command("compare")

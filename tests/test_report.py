@@ -82,6 +82,30 @@ def test_report_of_two_bundles(two_bundles: list[Path], tmp_path: Path) -> None:
     assert table[0].startswith("bundle,") and len(table) == 3
 
 
+def test_trials_table_has_a_row_per_bundle_and_trial(two_bundles: list[Path],
+                                                     tmp_path: Path) -> None:
+    import csv
+
+    out = tmp_path / "report.html"
+    result = CliRunner().invoke(cli, ["report", *map(str, two_bundles), "-o", str(out),
+                                      "--save-trials", str(tmp_path / "trials.csv")])
+    assert result.exit_code == 0, result.output
+    with open(tmp_path / "trials.csv") as f:
+        rows = list(csv.DictReader(f))
+    expected = []
+    for bundle in two_bundles:
+        with open(bundle / "trials.csv") as f:
+            expected += list(csv.DictReader(f))
+    assert [(r["trial"], r["path_length"]) for r in rows] == \
+        [(r["trial"], r["path_length"]) for r in expected]
+    assert 'id="trials"' in out.read_text()
+    bad = CliRunner().invoke(cli, ["report", *map(str, two_bundles), "-o",
+                                   str(tmp_path / "other.html"), "--save-trials",
+                                   str(tmp_path / "t.txt")])
+    assert bad.exit_code == 2 and "t.txt: a table is written as .csv, .md or .tex" in bad.stderr
+    assert not (tmp_path / "other.html").exists()
+
+
 @pytest.mark.parametrize("suffix", [".md", ".tex"])
 def test_table_exports(two_bundles: list[Path], tmp_path: Path, suffix: str) -> None:
     from pafart_tools.bundle import read_bundle

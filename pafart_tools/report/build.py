@@ -19,7 +19,8 @@ from ..compare import load_rules
 from ..errors import ConfigError
 from .scene import load_scenes
 
-__all__ = ["ReportResult", "build_report", "comparison_table", "save_table"]
+__all__ = ["TRIAL_TABLE_COLUMNS", "ReportResult", "build_report", "comparison_table", "save_table",
+           "trials_table"]
 
 
 @dataclass
@@ -48,6 +49,20 @@ def comparison_table(bundles: Sequence[Bundle]) -> tuple[list[str], list[dict], 
     return columns, rows, best
 
 
+TRIAL_TABLE_COLUMNS = ["trial", "success", "path_length", "optimal_length", "ratio",
+                       "elapsed_time", "real_aims", "predictive_aims", "stuck_count", "splits",
+                       "merges", "plan_length", "plan_collision_free"]
+
+
+def trials_table(bundles: Sequence[Bundle]) -> tuple[list[str], list[dict]]:
+    """One row per bundle and trial: the navigation metrics of trials.csv."""
+    rows = [{"bundle": b.label, **{c: t.get(c) for c in TRIAL_TABLE_COLUMNS}}
+            for b in bundles for t in b.trials]
+    columns = [c for c in TRIAL_TABLE_COLUMNS
+               if any(r[c] is not None and r[c] != "" for r in rows)]
+    return columns, rows
+
+
 def _fmt(value) -> str:
     if isinstance(value, float):
         if math.isnan(value):
@@ -58,15 +73,13 @@ def _fmt(value) -> str:
 
 def save_table(path: Path, columns: list[str], rows: list[dict], best: dict[str, int]) -> None:
     """CSV, Markdown or LaTeX, by the file's suffix; the best value per column marked."""
-    suffix = path.suffix.lower()
-    if suffix not in (".csv", ".md", ".tex"):
-        raise ConfigError(f"--save-table {path}: use a .csv, .md or .tex file name")
+    suffix = _table_suffix(path)
     header = ["bundle", *columns]
 
     def cells(i: int, row: dict, mark: Callable[[str], str]) -> list[str]:
         out = [str(row["bundle"])]
         for col in columns:
-            text = _fmt(row.get(col, float("nan")))
+            text = _fmt(_or_nan(row.get(col)))
             out.append(mark(text) if best.get(col) == i else text)
         return out
 
@@ -97,6 +110,17 @@ def save_table(path: Path, columns: list[str], rows: list[dict], best: dict[str,
     _atomic_write(path, buffer.getvalue())
 
 
+def _table_suffix(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in (".csv", ".md", ".tex"):
+        raise ConfigError(f"{path}: a table is written as .csv, .md or .tex")
+    return suffix
+
+
+def _or_nan(value):
+    return float("nan") if value is None or value == "" else value
+
+
 def _atomic_write(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or Path("."))
     try:
@@ -119,8 +143,10 @@ def build_report(
     output: str | Path,
     save_table_to: str | Path | None = None,
     progress: Callable[[int, int], None] | None = None,
+    save_trials_to: str | Path | None = None,
 ) -> ReportResult:
-    """Write ``output`` (HTML) and its figures as PNGs in ``<stem>_figures/`` beside it."""
+    """Write ``output`` (HTML) and its figures as PNGs in ``<stem>_figures/`` beside it;
+    optionally the comparison table and the per-trial table as .csv, .md or .tex."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -130,6 +156,9 @@ def build_report(
 
     if not bundle_paths:
         raise BundleError("no bundles given")
+    for table in (save_table_to, save_trials_to):
+        if table is not None:
+            _table_suffix(Path(table))  # refused before anything is drawn
     bundles = [read_bundle(p) for p in bundle_paths]
     output = Path(output)
     figures_dir = output.with_name(f"{output.stem}_figures")
@@ -168,12 +197,13 @@ def build_report(
                     if progress is not None:
                         progress(done, total)
         columns, rows, best = comparison_table(bundles)
+        trial_columns, trial_rows = trials_table(bundles)
         names = []
         for k, (_, _, png) in enumerate(figures):
             name = f"figure-{k:03d}.png"
             (tmp_dir / name).write_bytes(png)
             names.append(name)
-        page = _html(columns, rows, best, figures)
+        page = _html(columns, rows, best, figures, trial_columns, trial_rows)
         if figures_dir.exists():
             shutil.rmtree(figures_dir)
         tmp_dir.rename(figures_dir)
@@ -183,6 +213,8 @@ def build_report(
         raise
     if save_table_to is not None:
         save_table(Path(save_table_to), columns, rows, best)
+    if save_trials_to is not None:
+        save_table(Path(save_trials_to), trial_columns, trial_rows, {})
     return ReportResult(output, [figures_dir / n for n in names], rows)
 
 
@@ -198,7 +230,7 @@ img.scene { width: 460px; } img.series { width: 720px; }
 """
 
 
-def _html(columns, rows, best, figures) -> str:
+def _html(columns, rows, best, figures, trial_columns, trial_rows) -> str:
     out = ["<!DOCTYPE html>", "<html lang=\"en\"><head><meta charset=\"utf-8\">",
            "<title>pafart-tools report</title>", f"<style>{_STYLE}</style></head><body>",
            "<h1>pafart-tools report</h1>", "<h2>Summary metrics</h2>",
@@ -213,6 +245,15 @@ def _html(columns, rows, best, figures) -> str:
             out.append(f"<td{cls}>{html.escape(_fmt(row.get(col, float('nan'))))}</td>")
         out.append("</tr>")
     out.append("</tbody></table>")
+    if trial_rows and trial_columns:
+        out += ["<h2>Trials</h2>", "<table id=\"trials\"><thead><tr><th>bundle</th>"]
+        out += [f"<th>{html.escape(c)}</th>" for c in trial_columns]
+        out.append("</tr></thead><tbody>")
+        for row in trial_rows:
+            out.append(f"<tr><td>{html.escape(str(row['bundle']))}</td>")
+            out += [f"<td>{html.escape(_fmt(_or_nan(row.get(c))))}</td>" for c in trial_columns]
+            out.append("</tr>")
+        out.append("</tbody></table>")
     section = None
     for log_name, caption, png in figures:
         if log_name != section:
