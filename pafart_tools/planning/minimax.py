@@ -17,7 +17,10 @@ __all__ = ["Outcomes", "minimax_costs", "minimax_costs_arrays"]
 class Outcomes:
     """(i, j) -> {k: count}: the cells reached when aiming from cell i at neighbour j.
 
-    With no record, OUTCOMES(i, j) = {j}: the optimistic assumption.
+    With no record, OUTCOMES(i, j) = {j}: the optimistic assumption. Deviation from
+    navigation.md: a record keeps its count only, not its source or the FAR ids that blocked
+    the motion; when FARs are removed, ``PartiGame.forget_regions`` forgets the records of the
+    cells meeting them instead of the records those FARs blocked.
     """
 
     records: dict[tuple[int, int], dict[int, int]] = field(default_factory=dict)
