@@ -196,7 +196,9 @@ class GroundTruth:
 
     Observed points are kept as unique cells of a ``quantum`` lattice tagged with the surface
     they lie on, so memory is bounded by the obstacles' perimeters, not by the log's length.
-    A cell key packs the surface label (16 bits) and the cell's x and y (24 bits each).
+    A cell key packs the surface label (15 bits) and the cell's x and y (24 bits each); keys
+    live in an open-addressing hash set filled by the numba kernel that computes them, beside
+    the dense list of distinct keys in the order they were first seen.
     """
 
     def __init__(self, bounds, tol: float = 0.05, quantum: float = 0.01) -> None:
@@ -207,8 +209,9 @@ class GroundTruth:
         self._boxes = np.empty((0, 4))
         self._labels: dict[str, int] = {WALLS: 0}
         self._box_labels = np.zeros(0, dtype=np.int64)
-        self._observed = np.empty(0, dtype=np.int64)
-        self._pending: list[np.ndarray] = []
+        self._table = np.full(1 << 12, _EMPTY, dtype=np.int64)
+        self._keys = np.empty(1 << 11, dtype=np.int64)
+        self._n_keys = 0
 
     def apply(self, update: WorldUpdate) -> None:
         for oid in update.removed:
@@ -218,8 +221,8 @@ class GroundTruth:
             self.present[oid] = tuple(rect)
             self.removed.pop(oid, None)
             if oid in self._labels:  # an id used again is a new object: forget the old one
-                keys = self._merged()
-                self._observed = keys[(keys >> 2 * _CELL_BITS) != self._labels[oid]]
+                keys = self._keys[: self._n_keys]
+                self._rebuild(keys[(keys >> 2 * _CELL_BITS) != self._labels[oid]])
             self._labels.setdefault(oid, len(self._labels))
         self._boxes = np.array(list(self.present.values()), dtype=np.float64).reshape(-1, 4)
         self._box_labels = np.array([self._labels[o] for o in self.present], dtype=np.int64)
@@ -229,39 +232,84 @@ class GroundTruth:
 
     def observe(self, scan: Scan, sensor: Pose2D) -> None:
         """File each return (seen from the true sensor pose) under the surface it lies on."""
-        self._pending.append(_observed_keys(
+        beams = len(scan.ranges_m)
+        if 2 * (self._n_keys + beams) > len(self._table):
+            self._rebuild(self._keys[: self._n_keys], 2 * (self._n_keys + beams))
+        if self._n_keys + beams > len(self._keys):
+            self._keys = np.concatenate([self._keys, np.empty(self._n_keys + beams,
+                                                              dtype=np.int64)])
+        self._n_keys = _observe_keys(
             np.ascontiguousarray(scan.ranges_m, dtype=np.float64), scan.angle_min,
             scan.angle_increment, scan.range_max, sensor.x, sensor.y, sensor.theta,
-            self._boxes, self._box_labels, np.array(self.bounds), self.tol, self.quantum))
+            self._boxes, self._box_labels, np.array(self.bounds), self.tol, self.quantum,
+            self._table, self._keys, self._n_keys)
 
-    def _merged(self) -> np.ndarray:
-        """The sorted unique keys: new keys are deduplicated alone, then merged in."""
-        if self._pending:
-            new = np.unique(np.concatenate(self._pending))
-            self._pending = []
-            at = np.searchsorted(self._observed, new)
-            seen = at < len(self._observed)
-            seen[seen] = self._observed[at[seen]] == new[seen]
-            if not seen.all():
-                self._observed = np.insert(self._observed, at[~seen], new[~seen])
-        return self._observed
+    def _rebuild(self, keys: np.ndarray, at_least: int = 0) -> None:
+        size = 1 << 12
+        while size < max(2 * len(keys), at_least):
+            size *= 2
+        self._table = np.full(size, _EMPTY, dtype=np.int64)
+        self._keys = np.empty(max(size // 2, len(keys)), dtype=np.int64)
+        self._n_keys = _insert_keys(keys, self._table, self._keys, 0)
 
     def surface_points(self, which: str) -> np.ndarray:
         """Observed points of obstacles that still exist (with the walls), or of removed ones."""
         names = [WALLS, *self.present] if which == "present" else list(self.removed)
-        keys = self._merged()
-        wanted = np.array([self._labels[n] for n in names], dtype=np.int64)
-        keys = keys[np.isin(keys >> 2 * _CELL_BITS, wanted)]
-        ix = ((keys >> _CELL_BITS) & _CELL_MASK) - _CELL_OFFSET
-        iy = (keys & _CELL_MASK) - _CELL_OFFSET
-        return np.stack([ix, iy], 1).astype(np.float64) * self.quantum
+        wanted = np.zeros(len(self._labels), dtype=np.bool_)
+        wanted[[self._labels[n] for n in names]] = True
+        return _decode_keys(self._keys[: self._n_keys], wanted, self.quantum)
+
+
+_EMPTY = -1
 
 
 @njit(cache=True)
-def _observed_keys(ranges, angle_min, increment, range_max, sx, sy, stheta, boxes, labels,
-                   bounds, tol, quantum):
-    out = np.empty(ranges.shape[0], dtype=np.int64)
-    n = 0
+def _slot(key, mask):
+    h = key ^ (key >> 29)
+    h *= -4658895280553007687  # 0xBF58476D1CE4E5B9 as int64: splitmix64's mixer
+    h ^= h >> 32
+    return h & mask
+
+
+@njit(cache=True)
+def _insert(key, table, keys, n):
+    """Add ``key`` to the set; a new key is appended to ``keys``. Returns the new count."""
+    mask = table.shape[0] - 1
+    i = _slot(key, mask)
+    while table[i] != _EMPTY:
+        if table[i] == key:
+            return n
+        i = (i + 1) & mask
+    table[i] = key
+    keys[n] = key
+    return n + 1
+
+
+@njit(cache=True)
+def _insert_keys(new, table, keys, n):
+    for k in range(new.shape[0]):
+        n = _insert(new[k], table, keys, n)
+    return n
+
+
+@njit(cache=True)
+def _decode_keys(keys, wanted, quantum):
+    count = 0
+    for k in range(keys.shape[0]):
+        count += wanted[keys[k] >> 2 * _CELL_BITS]
+    out = np.empty((count, 2))
+    i = 0
+    for k in range(keys.shape[0]):
+        if wanted[keys[k] >> 2 * _CELL_BITS]:
+            out[i, 0] = (((keys[k] >> _CELL_BITS) & _CELL_MASK) - _CELL_OFFSET) * quantum
+            out[i, 1] = ((keys[k] & _CELL_MASK) - _CELL_OFFSET) * quantum
+            i += 1
+    return out
+
+
+@njit(cache=True)
+def _observe_keys(ranges, angle_min, increment, range_max, sx, sy, stheta, boxes, labels,
+                  bounds, tol, quantum, table, keys, n):
     for k in range(ranges.shape[0]):
         r = ranges[k]
         if not (np.isfinite(r) and r <= range_max):
@@ -279,10 +327,9 @@ def _observed_keys(ranges, angle_min, increment, range_max, sx, sy, stheta, boxe
         if best <= tol:
             ix = int(np.round(px / quantum)) + _CELL_OFFSET
             iy = int(np.round(py / quantum)) + _CELL_OFFSET
-            out[n] = (label << (2 * _CELL_BITS)) | ((ix & _CELL_MASK) << _CELL_BITS) | \
-                (iy & _CELL_MASK)
-            n += 1
-    return out[:n]
+            n = _insert((label << (2 * _CELL_BITS)) | ((ix & _CELL_MASK) << _CELL_BITS)
+                        | (iy & _CELL_MASK), table, keys, n)
+    return n
 
 
 def map_metrics(fars: np.ndarray, truth: GroundTruth, gap: float) -> dict[str, float]:
@@ -312,27 +359,55 @@ def map_metrics(fars: np.ndarray, truth: GroundTruth, gap: float) -> dict[str, f
 
 
 @njit(cache=True)
-def _beam_kernel(ox, oy, angles, ranges, range_max, boxes, tol):
-    """Per beam: does its free part cross a box, and is its hit within tol of a box."""
-    n = angles.shape[0]
+def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
+    """Per beam k (angle theta + angle_min + k·inc): does its free part cross a box, and is its
+    hit within tol of a box. A box matters only to the beams whose direction meets it grown by
+    tol, so each box tests the beams of its angular window (every beam when the sensor is in
+    it); a beam in both of a box's windows (across the scan's wrap) is tested twice, harmlessly.
+    """
+    n = ranges.shape[0]
     crossing = np.zeros(n, dtype=np.bool_)
     explained = np.zeros(n, dtype=np.bool_)
     hit = np.zeros(n, dtype=np.bool_)
+    dxs, dys = np.empty(n), np.empty(n)
     for k in range(n):
-        r = ranges[k]
-        hit[k] = np.isfinite(r) and r <= range_max
-        free = r - tol if hit[k] else 0.0  # no-return beams are not judged
-        dx, dy = np.cos(angles[k]), np.sin(angles[k])
-        hx, hy = ox + r * dx, oy + r * dy
-        for b in range(boxes.shape[0]):
-            x0, y0, x1, y1 = boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]
-            if hit[k] and not explained[k]:
-                ex = max(x0 - hx, 0.0, hx - x1)
-                ey = max(y0 - hy, 0.0, hy - y1)
-                if ex * ex + ey * ey <= tol * tol:
-                    explained[k] = True
-            if not crossing[k] and free > 0:
-                crossing[k] = ray_box_entry(ox, oy, dx, dy, x0, y0, x1, y1) < free
+        hit[k] = np.isfinite(ranges[k]) and ranges[k] <= range_max
+        a = theta + (angle_min + inc * k)
+        dxs[k], dys[k] = np.cos(a), np.sin(a)
+    two_pi = 2.0 * np.pi
+    windows = np.empty((2, 2), dtype=np.int64)
+    for b in range(boxes.shape[0]):
+        x0, y0, x1, y1 = boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]
+        gx0, gy0, gx1, gy1 = x0 - tol, y0 - tol, x1 + tol, y1 + tol
+        count = 1
+        windows[0, 0], windows[0, 1] = 0, n - 1
+        if inc > 0 and not (gx0 <= ox <= gx1 and gy0 <= oy <= gy1):
+            centre = np.arctan2(0.5 * (gy0 + gy1) - oy, 0.5 * (gx0 + gx1) - ox)
+            lo, hi = np.inf, -np.inf
+            for corner in range(4):
+                cx = gx0 if corner == 0 or corner == 3 else gx1
+                cy = gy0 if corner < 2 else gy1
+                d = (np.arctan2(cy - oy, cx - ox) - centre + np.pi) % two_pi - np.pi
+                lo, hi = min(lo, d), max(hi, d)
+            start = (centre + lo - theta - angle_min) % two_pi  # 1-beam slack for rounding
+            first, last = start / inc - 1.0, (start + hi - lo) / inc + 1.0
+            period = two_pi / inc
+            windows[0, 0], windows[0, 1] = int(np.floor(first)), int(np.ceil(last))
+            windows[1, 0], windows[1, 1] = int(np.floor(first - period)), \
+                int(np.ceil(last - period))
+            count = 2
+        for w in range(count):
+            for t in range(max(windows[w, 0], 0), min(windows[w, 1], n - 1) + 1):
+                r, dx, dy = ranges[t], dxs[t], dys[t]
+                if hit[t] and not explained[t]:
+                    hx, hy = ox + r * dx, oy + r * dy
+                    ex = max(x0 - hx, 0.0, hx - x1)
+                    ey = max(y0 - hy, 0.0, hy - y1)
+                    if ex * ex + ey * ey <= tol * tol:
+                        explained[t] = True
+                free = r - tol if hit[t] else 0.0  # no-return beams are not judged
+                if not crossing[t] and free > 0:
+                    crossing[t] = ray_box_entry(ox, oy, dx, dy, x0, y0, x1, y1) < free
     return crossing, explained, hit
 
 
@@ -344,8 +419,8 @@ def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float) -> di
     """
     fars = np.ascontiguousarray(fars, dtype=np.float64).reshape(-1, 4)
     r = np.ascontiguousarray(scan.ranges_m, dtype=np.float64)
-    crossing, explained, hit = _beam_kernel(sensor.x, sensor.y, sensor.theta + scan.angles_rad,
-                                            r, scan.range_max, fars, tol)
+    crossing, explained, hit = _beam_kernel(sensor.x, sensor.y, sensor.theta, scan.angle_min,
+                                            scan.angle_increment, r, scan.range_max, fars, tol)
     usable = hit & (r - tol > 0)
     contradiction = float(crossing[usable].mean()) if usable.any() else float("nan")
     coverage = float(explained[hit].mean()) if hit.any() else float("nan")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from pafart_tools.geometry import ray_box_distance
 from pafart_tools.metrics import (
@@ -31,13 +32,19 @@ def test_points_near_boxes_equals_all_pairs() -> None:
         assert np.array_equal(expected[:200], brute)
 
 
-def test_beam_kernel_equals_its_definition() -> None:
+@pytest.mark.parametrize("aperture_deg", [360.0, 180.0, 30.0])
+def test_beam_kernel_equals_its_definition(aperture_deg: float) -> None:
+    """Each box tests only its angular window of beams: the same answers as every beam
+    against every box, for full, half and narrow scans, sensors inside boxes included."""
     rng = np.random.default_rng(0)
     for _ in range(100):
         n = 90
         r = np.where(rng.random(n) < 0.3, np.inf, rng.uniform(0.1, 4, n))
-        scan = Scan(0, r, -math.pi, 2 * math.pi / n, 0.0, 4.0, "laser")
-        pose = Pose2D(0.2, 0.1, 0.5)
+        aperture = math.radians(aperture_deg)
+        inc = aperture / n if aperture_deg == 360 else aperture / (n - 1)
+        scan = Scan(0, r, -aperture / 2, inc, 0.0, 4.0, "laser")
+        pose = Pose2D(float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)),
+                      float(rng.uniform(-4, 4)))
         corner = rng.uniform(-3, 3, (30, 2))
         fars = np.column_stack([corner, corner + rng.uniform(0, 0.6, (30, 2))])
         a = pose.theta + scan.angles_rad
