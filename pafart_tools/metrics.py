@@ -98,53 +98,99 @@ def points_near_boxes(points, boxes, tol):
 
 @njit(cache=True)
 def _covered_minus_area(cover, minus, clip):
-    """area((∪cover ∩ clip) \\ ∪minus), exactly, by a sweep over the boxes' own coordinates.
+    """area((∪cover ∩ clip) \\ ∪minus), exactly, by a sweep line over x.
 
-    The plane is cut at every box edge into cells on which each union is constant; each box
-    paints its cells through a 2-D difference array. No sampling: the result equals the
-    polygon area up to floating-point rounding (``tests/test_metrics.py`` checks it against
-    shapely).
+    Between consecutive box edges in x the unions are constant in y: the slab adds its width
+    times the length of (∪ active cover intervals) \\ (∪ active minus intervals), both kept
+    sorted by their lower ends. No sampling: the result equals the polygon area up to
+    floating-point rounding (``tests/test_metrics.py`` checks it against shapely).
     """
-    nc, nm = cover.shape[0], minus.shape[0]
-    xs = np.empty(2 * (nc + nm) + 2)
-    ys = np.empty(2 * (nc + nm) + 2)
+    boxes = np.empty((cover.shape[0] + minus.shape[0], 4))
+    kind = np.empty(boxes.shape[0], dtype=np.int64)  # 0 cover, 1 minus
     n = 0
-    for boxes, count in ((cover, nc), (minus, nm)):
-        for k in range(count):
-            xs[n] = min(max(boxes[k, 0], clip[0]), clip[2])
-            ys[n] = min(max(boxes[k, 1], clip[1]), clip[3])
-            xs[n + 1] = min(max(boxes[k, 2], clip[0]), clip[2])
-            ys[n + 1] = min(max(boxes[k, 3], clip[1]), clip[3])
-            n += 2
-    xs[n], xs[n + 1], ys[n], ys[n + 1] = clip[0], clip[2], clip[1], clip[3]
-    xs = np.unique(xs[: n + 2])
-    ys = np.unique(ys[: n + 2])
-    grid_c = np.zeros((len(xs), len(ys)), dtype=np.int32)
-    grid_m = np.zeros((len(xs), len(ys)), dtype=np.int32)
-    for boxes, count, grid in ((cover, nc, grid_c), (minus, nm, grid_m)):
-        for k in range(count):
-            i0 = np.searchsorted(xs, min(max(boxes[k, 0], clip[0]), clip[2]))
-            i1 = np.searchsorted(xs, min(max(boxes[k, 2], clip[0]), clip[2]))
-            j0 = np.searchsorted(ys, min(max(boxes[k, 1], clip[1]), clip[3]))
-            j1 = np.searchsorted(ys, min(max(boxes[k, 3], clip[1]), clip[3]))
-            if i0 < i1 and j0 < j1:
-                grid[i0, j0] += 1
-                grid[i1, j0] -= 1
-                grid[i0, j1] -= 1
-                grid[i1, j1] += 1
+    for group, count, k in ((cover, cover.shape[0], 0), (minus, minus.shape[0], 1)):
+        for b in range(count):
+            x0 = min(max(group[b, 0], clip[0]), clip[2])
+            x1 = min(max(group[b, 2], clip[0]), clip[2])
+            y0 = min(max(group[b, 1], clip[1]), clip[3])
+            y1 = min(max(group[b, 3], clip[1]), clip[3])
+            if x0 < x1 and y0 < y1:
+                boxes[n, 0], boxes[n, 1], boxes[n, 2], boxes[n, 3] = x0, y0, x1, y1
+                kind[n] = k
+                n += 1
+    if n == 0:
+        return 0.0
+    edges = np.empty(2 * n)
+    for b in range(n):
+        edges[2 * b], edges[2 * b + 1] = boxes[b, 0], boxes[b, 2]
+    order = np.argsort(edges, kind="mergesort")
+    active = np.empty((2, n), dtype=np.int64)  # per kind, box ids sorted by y0
+    count = np.zeros(2, dtype=np.int64)
     area = 0.0
-    for grid in (grid_c, grid_m):
-        for i in range(len(xs)):
-            for j in range(1, len(ys)):
-                grid[i, j] += grid[i, j - 1]
-        for i in range(1, len(xs)):
-            for j in range(len(ys)):
-                grid[i, j] += grid[i - 1, j]
-    for i in range(len(xs) - 1):
-        for j in range(len(ys) - 1):
-            if grid_c[i, j] > 0 and grid_m[i, j] == 0:
-                area += (xs[i + 1] - xs[i]) * (ys[j + 1] - ys[j])
+    e = 0
+    while e < 2 * n:
+        x = edges[order[e]]
+        while e < 2 * n and edges[order[e]] == x:  # every event at this x
+            b = order[e] // 2
+            k = kind[b]
+            if order[e] % 2 == 0:  # enters: insert by y0
+                at = count[k]
+                while at > 0 and boxes[active[k, at - 1], 1] > boxes[b, 1]:
+                    active[k, at] = active[k, at - 1]
+                    at -= 1
+                active[k, at] = b
+                count[k] += 1
+            else:  # leaves
+                at = 0
+                while active[k, at] != b:
+                    at += 1
+                for q in range(at, count[k] - 1):
+                    active[k, q] = active[k, q + 1]
+                count[k] -= 1
+            e += 1
+        if e == 2 * n or count[0] == 0:
+            continue
+        width = edges[order[e]] - x
+        if width > 0:
+            area += width * _slab_length(boxes, active[0], count[0], active[1], count[1])
     return area
+
+
+@njit(cache=True)
+def _slab_length(boxes, cover, nc, minus, nm):
+    """Length of (∪ cover y-intervals) \\ (∪ minus y-intervals); both lists sorted by y0."""
+    length = 0.0
+    m = 0
+    m_lo, m_hi = np.inf, np.inf  # the current merged minus interval
+    if nm:
+        m_lo, m_hi = boxes[minus[0], 1], boxes[minus[0], 3]
+        m = 1
+    c = 0
+    while c < nc:
+        lo, hi = boxes[cover[c], 1], boxes[cover[c], 3]
+        c += 1
+        while c < nc and boxes[cover[c], 1] <= hi:
+            hi = max(hi, boxes[cover[c], 3])
+            c += 1
+        # subtract the minus union from [lo, hi)
+        y = lo
+        while y < hi:
+            while m_hi <= y and m_lo != np.inf:  # advance to a minus interval ending past y
+                if m < nm:
+                    m_lo, m_hi = boxes[minus[m], 1], boxes[minus[m], 3]
+                    m += 1
+                    while m < nm and boxes[minus[m], 1] <= m_hi:
+                        m_hi = max(m_hi, boxes[minus[m], 3])
+                        m += 1
+                else:
+                    m_lo, m_hi = np.inf, np.inf
+            if m_lo >= hi:
+                length += hi - y
+                break
+            if m_lo > y:
+                length += m_lo - y
+            y = m_hi
+    return length
 
 
 def false_occupied_area(fars: np.ndarray, obstacles: np.ndarray, bounds, gap: float) -> float:

@@ -114,7 +114,9 @@ def test_summary_matches_an_independent_metric(paper_runs, tmp_path: Path) -> No
     assert sorted(p.name for p in run.path.iterdir()) == sorted(BUNDLE_FILES)
 
 
-def test_sweep_area_equals_shapely() -> None:
+@pytest.mark.parametrize("lattice", [False, True])
+def test_sweep_area_equals_shapely(lattice: bool) -> None:
+    """Random boxes, and boxes on a 0.1 m lattice (shared edges, repeats, empty boxes)."""
     import shapely
 
     rng = np.random.default_rng(3)
@@ -124,6 +126,9 @@ def test_sweep_area_equals_shapely() -> None:
         corner = rng.uniform(0, 6, (5, 2))
         obstacles = np.column_stack([corner, corner + rng.uniform(0.1, 1.5, (5, 2))])
         g = float(rng.uniform(0, 0.4))
+        if lattice:
+            fars, obstacles, g = np.round(fars, 1), np.round(obstacles, 1), round(g, 1)
+            fars = np.concatenate([fars, fars[:5]])
         grow = np.array([-g, -g, g, g])
         free = shapely.box(g, g, 7.2 - g, 7.0 - g)
         expected = shapely.union_all(shapely.box(*(fars + grow).T)).intersection(free) \
