@@ -212,15 +212,17 @@ class MapLearner:
         if len(touched) or net.n_categories > n_before:
             self._rects = None
         events = []
-        rects = None
-        for j in range(n_before, net.n_categories):
-            self.far_ids.append(self._next_id)
-            self._next_id += 1
-            rects = self.rects() if rects is None else rects
-            events.append(MapEvent("created", self.far_ids[j], tuple(rects[j])))
+        if net.n_categories > n_before:
+            new = self.rects()[n_before:].tolist()
+            for rect in new:
+                events.append(MapEvent("created", self._next_id, tuple(rect)))
+                self.far_ids.append(self._next_id)
+                self._next_id += 1
         if len(touched):
-            rects = self.rects() if rects is None else rects
-            events += [MapEvent("grown", self.far_ids[j], tuple(rects[j])) for j in touched]
+            ids = self.far_ids
+            events += [MapEvent("grown", ids[j], tuple(rect))
+                       for j, rect in zip(touched.tolist(), self.rects()[touched].tolist(),
+                                          strict=True)]
         return events
 
     def _perceive_removals(self, step: Step, laser: Pose2D) -> list[MapEvent]:

@@ -340,9 +340,9 @@ def removal_decisions(rects: np.ndarray, scan: Scan, sensor: Pose2D,
     sectors = _sector_array(len(scan.ranges_m), scan.angle_increment, params.sector_deg)
     if len(rects) == 0 or not len(sectors):
         return []
-    # Returns closer than min_range are unreliable, not free space: they count as occluders.
-    ranges = np.where(scan.ranges_m < max(params.min_range, scan.range_min), 0.0, scan.ranges_m)
-    ranges = np.where(np.isnan(ranges), 0.0, ranges)
+    # Returns closer than min_range are unreliable, not free space: they count as occluders
+    # (as does a NaN).
+    ranges = np.where(scan.ranges_m >= max(params.min_range, scan.range_min), scan.ranges_m, 0.0)
     actions = np.zeros(len(rects), dtype=np.int64)
     out = np.zeros((len(rects), 2, 4))
     _analyse(rects, sectors, sensor.x, sensor.y, sensor.theta,

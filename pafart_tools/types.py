@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -30,7 +31,8 @@ class Scan(NamedTuple):
 
     @property
     def angles_rad(self) -> np.ndarray:
-        return self.angle_min + self.angle_increment * np.arange(len(self.ranges_m))
+        """Beam angles in the sensor frame (read-only: shared by scans of one geometry)."""
+        return _beam_angles(self.angle_min, self.angle_increment, len(self.ranges_m))
 
 
 class Step(NamedTuple):
@@ -102,3 +104,11 @@ class Partition(NamedTuple):
 
     stamp_ns: int
     cells: np.ndarray
+
+
+@lru_cache(maxsize=16)
+def _beam_angles(angle_min: float, angle_increment: float, n: int) -> np.ndarray:
+    angles = angle_min + angle_increment * np.arange(n)
+    angles.flags.writeable = False
+    return angles
+
