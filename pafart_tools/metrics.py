@@ -157,39 +157,36 @@ def _covered_minus_area(cover, minus, clip):
 
 
 @njit(cache=True)
+def _next_union(boxes, ids, count, start):
+    """From the y-intervals of ``ids[start:count]`` (sorted by lower end): the first maximal
+    overlapping run as (lo, hi), and where the next run starts; (inf, inf) past the end."""
+    if start >= count:
+        return np.inf, np.inf, start
+    lo, hi = boxes[ids[start], 1], boxes[ids[start], 3]
+    start += 1
+    while start < count and boxes[ids[start], 1] <= hi:
+        hi = max(hi, boxes[ids[start], 3])
+        start += 1
+    return lo, hi, start
+
+
+@njit(cache=True)
 def _slab_length(boxes, cover, nc, minus, nm):
     """Length of (∪ cover y-intervals) \\ (∪ minus y-intervals); both lists sorted by y0."""
     length = 0.0
-    m = 0
-    m_lo, m_hi = np.inf, np.inf  # the current merged minus interval
-    if nm:
-        m_lo, m_hi = boxes[minus[0], 1], boxes[minus[0], 3]
-        m = 1
-    c = 0
-    while c < nc:
-        lo, hi = boxes[cover[c], 1], boxes[cover[c], 3]
-        c += 1
-        while c < nc and boxes[cover[c], 1] <= hi:
-            hi = max(hi, boxes[cover[c], 3])
-            c += 1
-        # subtract the minus union from [lo, hi)
+    m_lo, m_hi, m = _next_union(boxes, minus, nm, 0)
+    lo, hi, c = _next_union(boxes, cover, nc, 0)
+    while lo < np.inf:
         y = lo
-        while y < hi:
-            while m_hi <= y and m_lo != np.inf:  # advance to a minus interval ending past y
-                if m < nm:
-                    m_lo, m_hi = boxes[minus[m], 1], boxes[minus[m], 3]
-                    m += 1
-                    while m < nm and boxes[minus[m], 1] <= m_hi:
-                        m_hi = max(m_hi, boxes[minus[m], 3])
-                        m += 1
-                else:
-                    m_lo, m_hi = np.inf, np.inf
+        while y < hi:  # [y, hi) minus the minus runs
+            while m_hi <= y:
+                m_lo, m_hi, m = _next_union(boxes, minus, nm, m)
             if m_lo >= hi:
                 length += hi - y
                 break
-            if m_lo > y:
-                length += m_lo - y
+            length += max(m_lo - y, 0.0)
             y = m_hi
+        lo, hi, c = _next_union(boxes, cover, nc, c)
     return length
 
 
