@@ -8,6 +8,7 @@ POTF): both are a ``BoxWorldMover`` over different boxes.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -130,16 +131,18 @@ class PartiGame:
         """The partition as arrays: cell ids, id -> index, neighbour CSR, centres."""
         part = self.partition
         if self._graph_cache is None or self._graph_cache[0] != part.version:
-            cells = sorted(part.leaves())
+            leaves = part.leaves()
+            cells = sorted(leaves)
             index_of = np.full(part.version, -1, dtype=np.int64)
             index_of[cells] = np.arange(len(cells))
-            lists = [sorted(part.neighbours(c)) for c in cells]
+            counts, flat = part.neighbour_lists(cells)
             ptr = np.zeros(len(cells) + 1, dtype=np.int64)
-            ptr[1:] = np.cumsum([len(n) for n in lists])
-            flat = [n for group in lists for n in group]
-            neighbours = index_of[np.array(flat, dtype=np.int64)] if flat else \
-                np.empty(0, dtype=np.int64)
-            centres = np.array([part.centre(c) for c in cells], dtype=np.float64)
+            np.cumsum(counts, out=ptr[1:])
+            neighbours = index_of[flat]
+            boxes = np.fromiter(itertools.chain.from_iterable(map(leaves.__getitem__, cells)),
+                                dtype=np.float64, count=4 * len(cells)).reshape(-1, 4)
+            centres = np.column_stack([(boxes[:, 0] + boxes[:, 2]) / 2,
+                                       (boxes[:, 1] + boxes[:, 3]) / 2])  # as Partition.centre
             self._graph_cache = (part.version, (cells, index_of, ptr, neighbours, centres))
         return self._graph_cache[1]
 

@@ -8,7 +8,10 @@ is not), kept up to date on every split and merge.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
+
+import numpy as np
 
 __all__ = ["Partition"]
 
@@ -66,6 +69,16 @@ class Partition:
 
     def neighbours(self, cell: int) -> set[int]:
         return set(self._neighbours[cell])
+
+    def neighbour_lists(self, cells: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """For ``cells`` in order: how many neighbours each has, and all of them, concatenated
+        (each cell's in no particular order): the planner's CSR arrays, without copies."""
+        table = self._neighbours
+        counts = np.fromiter(map(len, map(table.__getitem__, cells)), dtype=np.int64,
+                             count=len(cells))
+        flat = np.fromiter(itertools.chain.from_iterable(map(table.__getitem__, cells)),
+                           dtype=np.int64, count=int(counts.sum()))
+        return counts, flat
 
     @property
     def version(self) -> int:
