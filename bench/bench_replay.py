@@ -1,11 +1,12 @@
 """Replay speed: a 10 Hz log of 360-beam scans through each model, metrics at 1 s included.
 
-    python bench/bench_replay.py [--repeat 1 3] [--models pafartna fartna grid]
+    python bench/bench_replay.py [--repeat 1 3] [--models pafartna fartna grid] [--stages]
 
 The log is Experiment 2's world and routes with a 360° laser of 360 beams and 4 m range (its
 second trial driven again, so that the log is about --repeat times as long). Each replay runs
 in a fresh subprocess so that its peak memory is its own: peak RSS should not grow with the
-log's length.
+log's length. ``--stages`` also splits one pafartna replay into its stages, per scan: reading
+the log, mapping, filing the true surface points, and the 1 s evaluations.
 """
 
 from __future__ import annotations
@@ -54,10 +55,72 @@ def _log(path: Path, repeat: int) -> int:
     return record(sc, path).scans
 
 
+STAGES = """
+import json, sys, time
+from pafart_tools.logio import open_log
+from pafart_tools.mapping import MapLearner
+from pafart_tools.metrics import GroundTruth
+from pafart_tools.replay import replay
+from pafart_tools.types import Step, WorldUpdate
+log, out = sys.argv[1:3]
+replay(log, out + ".warm")
+
+def best(run):
+    times = []
+    for _ in range(3):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+with open_log(log) as reader:
+    records = list(reader.records())
+    bounds = reader.metadata["world_bounds"]
+steps = [r for r in records if isinstance(r, Step)]
+
+def read():
+    with open_log(log) as reader:
+        for _ in reader.records():
+            pass
+
+def mapping():
+    learner = MapLearner("pafartna", bounds)
+    for step in steps:
+        learner.update(step, step.odom)
+
+def observe():
+    truth = GroundTruth(tuple(bounds))
+    for r in records:
+        if isinstance(r, WorldUpdate):
+            truth.apply(r)
+        elif isinstance(r, Step):
+            truth.observe(r.laser, r.truth)
+
+cadence = best(lambda: replay(log, out + ".1", every=1.0))
+ends_only = best(lambda: replay(log, out + ".0", every=1e9))
+n = len(steps)
+print(json.dumps({"read": best(read) / n, "mapping": best(mapping) / n,
+                  "observe": best(observe) / n, "evaluations": (cadence - ends_only) / n,
+                  "replay": cadence / n}))
+"""
+
+
+def _stages(log: Path, out: Path) -> None:
+    result = subprocess.run([sys.executable, "-c", STAGES, str(log), str(out)],
+                            capture_output=True, text=True, check=True)
+    stages = json.loads(result.stdout.strip().splitlines()[-1])
+    print("\npafartna replay by stage, us per scan (best of 3; the rest of 'replay' is the loop "
+          "and the bundle)")
+    for name, seconds in stages.items():
+        print(f"  {name:<12} {seconds * 1e6:>7.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, nargs="+", default=[1, 3])
     parser.add_argument("--models", nargs="+", default=["pafartna", "fartna", "grid"])
+    parser.add_argument("--stages", action="store_true",
+                        help="also time the stages of one pafartna replay")
     args = parser.parse_args()
     print(f"# {platform.machine()}, Python {platform.python_version()}; one core, 10 Hz log, "
           "360 beams, 4 m")
@@ -79,6 +142,8 @@ def main() -> None:
                       f"{s['realtime_factor']:>10.0f} {s['mapping_pts_per_s'] / 1e6:>10.2f} "
                       f"{1e6 / s['mapping_scans_per_s']:>8.1f} {s['peak_rss_mb']:>8.0f} "
                       f"{s['n_categories']:>6.0f}")
+        if args.stages:
+            _stages(Path(tmp) / f"log{args.repeat[0]}.mcap", Path(tmp) / "stages")
 
 
 if __name__ == "__main__":
