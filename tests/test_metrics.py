@@ -32,10 +32,11 @@ def test_points_near_boxes_equals_all_pairs() -> None:
         assert np.array_equal(expected[:200], brute)
 
 
-@pytest.mark.parametrize("aperture_deg", [360.0, 180.0, 30.0])
+@pytest.mark.parametrize("aperture_deg", [360.0, 180.0, 30.0, -180.0])
 def test_beam_kernel_equals_its_definition(aperture_deg: float) -> None:
     """Each box tests only its angular window of beams: the same answers as every beam
-    against every box, for full, half and narrow scans, sensors inside boxes included."""
+    against every box, for full, half and narrow scans, clockwise ones (negative increment)
+    and sensors inside boxes included."""
     rng = np.random.default_rng(0)
     for _ in range(100):
         n = 90
