@@ -276,11 +276,8 @@ class GroundTruth:
     def observe(self, scan: Scan, sensor: Pose2D) -> None:
         """File each return (seen from the true sensor pose) under the surface it lies on."""
         beams = len(scan.ranges_m)
-        if 2 * (self._n_keys + beams) > len(self._table):
+        if 2 * (self._n_keys + beams) > len(self._table):  # keys hold half the table's slots
             self._rebuild(self._keys[: self._n_keys], 2 * (self._n_keys + beams))
-        if self._n_keys + beams > len(self._keys):
-            self._keys = np.concatenate([self._keys, np.empty(self._n_keys + beams,
-                                                              dtype=np.int64)])
         self._n_keys = _observe_keys(
             np.ascontiguousarray(scan.ranges_m, dtype=np.float64), scan.angle_min,
             scan.angle_increment, scan.range_max, sensor.x, sensor.y, sensor.theta,
@@ -292,7 +289,7 @@ class GroundTruth:
         while size < max(2 * len(keys), at_least):
             size *= 2
         self._table = np.full(size, _EMPTY, dtype=np.int64)
-        self._keys = np.empty(max(size // 2, len(keys)), dtype=np.int64)
+        self._keys = np.empty(size // 2, dtype=np.int64)
         self._n_keys = _insert_keys(keys, self._table, self._keys, 0)
 
     def surface_points(self, which: str) -> np.ndarray:

@@ -102,19 +102,6 @@ def minimax_costs(cells: Iterable[int], neighbours: Callable[[int], Iterable[int
     return J
 
 
-def minimax_costs_arrays(index_of: np.ndarray, ptr: np.ndarray, neighbours: np.ndarray,
-                         centres: np.ndarray, triples: np.ndarray, goal: int,
-                         unit_cost: bool) -> np.ndarray:
-    """``minimax_costs`` on array-coded games, in numba: the same J_WC, number for number.
-
-    Cells are 0..n−1 with ``centres`` (n, 2); cell a's neighbours are
-    ``neighbours[ptr[a]:ptr[a + 1]]``; ``triples`` holds recorded outcomes (i, j, k) by cell id,
-    mapped to indices by ``index_of``. The cost is the centre distance sqrt(dx² + dy²) (or 1),
-    as ``PartiGame.cost`` computes it.
-    """
-    return _minimax_kernel(index_of, ptr, neighbours, centres, triples, goal, unit_cost)
-
-
 @njit(cache=True)
 def _cost(centres, a, b, unit_cost):
     if unit_cost:
@@ -124,7 +111,14 @@ def _cost(centres, a, b, unit_cost):
 
 
 @njit(cache=True)
-def _minimax_kernel(index_of, ptr, neighbours, centres, triples, goal, unit_cost):
+def minimax_costs_arrays(index_of, ptr, neighbours, centres, triples, goal, unit_cost):
+    """``minimax_costs`` on array-coded games, in numba: the same J_WC, number for number.
+
+    Cells are 0..n−1 with ``centres`` (n, 2); cell a's neighbours are
+    ``neighbours[ptr[a]:ptr[a + 1]]``; ``triples`` holds recorded outcomes (i, j, k) by cell id,
+    mapped to indices by ``index_of``. The cost is the centre distance sqrt(dx² + dy²) (or 1),
+    as ``PartiGame.cost`` computes it.
+    """
     n = ptr.shape[0] - 1
     m = ptr[n]
     owner = np.empty(m, dtype=np.int64)

@@ -184,12 +184,10 @@ class PartiGame:
     def forget_regions(self, regions: list[tuple], stuck_reach: float) -> None:
         """The model changed in ``regions`` (FARs removed or shrunk): forget the outcomes of
         the cells meeting them, and the real stuck points within ``stuck_reach`` of them."""
-        def meets(box, grow=0.0) -> bool:
-            return any(r[0] - grow <= box[2] and box[0] <= r[2] + grow
-                       and r[1] - grow <= box[3] and box[1] <= r[3] + grow for r in regions)
-
-        self.outcomes.forget([c for c, box in self.partition.leaves().items() if meets(box)])
-        self.real_stuck = {p for p in self.real_stuck if not meets((*p, *p), stuck_reach)}
+        self.outcomes.forget([c for c, box in self.partition.leaves().items()
+                              if _meets_any(box, regions)])
+        self.real_stuck = {p for p in self.real_stuck
+                           if not _meets_any((*p, *p), regions, stuck_reach)}
 
     def merge_free(self, blocked: Callable[[tuple], bool],
                    regions: list[tuple] | None = None) -> list[int]:
@@ -210,9 +208,7 @@ class PartiGame:
                     continue
                 a, b = self.partition.box(c), self.partition.box(s)
                 box = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
-                if regions is not None and not any(
-                        r[0] <= box[2] and box[0] <= r[2] and r[1] <= box[3] and box[1] <= r[3]
-                        for r in regions):
+                if regions is not None and not _meets_any(box, regions):
                     continue
                 if blocked(box) or any(box[0] <= x <= box[2] and box[1] <= y <= box[3]
                                        for x, y in self.real_stuck):
@@ -221,6 +217,12 @@ class PartiGame:
                 merged.append(self.partition.merge(c, s))
                 changed = True
         return merged
+
+
+def _meets_any(box, regions, grow: float = 0.0) -> bool:
+    """Whether the closed ``box`` meets one of the closed ``regions`` grown by ``grow``."""
+    return any(r[0] - grow <= box[2] and box[0] <= r[2] + grow
+               and r[1] - grow <= box[3] and box[1] <= r[3] + grow for r in regions)
 
 
 def navigate(game: PartiGame, start: tuple[float, float], mover: Mover,
