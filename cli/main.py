@@ -6,11 +6,25 @@ import sys
 
 import click
 
-from pafart_tools import PafartError, __version__
+from pafart_tools import PafartError, __version__, kernel_cache
+
+
+def _say_compiling_once() -> None:
+    said = []
+
+    def say(kernel: str) -> None:
+        if not said:
+            said.append(kernel)
+            click.echo(f"pafart: compiling numba kernels on first use (about 30 s, once; cached "
+                       f"in {kernel_cache.cache_dir()})", err=True)
+
+    kernel_cache.on_compile(say)
 
 
 class _Group(click.Group):
     def invoke(self, ctx: click.Context) -> object:
+        if ctx.protected_args or ctx.args:  # a command will run (not just --help)
+            _say_compiling_once()
         try:
             return super().invoke(ctx)
         except PafartError as exc:

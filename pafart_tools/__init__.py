@@ -9,7 +9,10 @@ from __future__ import annotations
 from importlib import import_module
 from typing import TYPE_CHECKING
 
+from . import kernel_cache
 from .errors import ConfigError, LogError, MapError, PafartError, ScenarioError
+
+kernel_cache.configure()
 
 __version__ = "0.1.0"
 
