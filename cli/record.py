@@ -10,9 +10,10 @@ import click
 
 from pafart_tools.logio.describe import describe_log
 from pafart_tools.record import record
-from pafart_tools.scenarios import builtin_scenarios, resolve_scenario
 from pafart_tools.settings import apply_settings
 from pafart_tools.sim import load_scenario
+
+from .progress import progress_bar
 
 
 @click.command("record")
@@ -36,23 +37,11 @@ def record_command(scenario: str, output: Path, seed: int | None, model: str | N
     Trials without waypoints navigate to their goal (goal mode):
     `pafart record exp4-path-opened-goal --model fartna -o exp4-fartna.mcap`.
     """
-    path = resolve_scenario(scenario)
-    if not path.exists():
-        names = ", ".join(builtin_scenarios())
-        raise click.BadParameter(f"no file {scenario!r} and no built-in scenario of that name "
-                                 f"(built-in: {names})", param_hint="SCENARIO")
-    sc = load_scenario(path)
+    sc = load_scenario(scenario)
     navigation = apply_settings(sc.navigation, settings + ((f"model={model}",) if model else ()))
     sc = dataclasses.replace(sc, navigation=navigation)
-    with click.progressbar(length=len(sc.trials), label=f"recording {sc.name}",
-                           file=click.get_text_stream("stderr"), show_pos=True) as bar:
-        done = [0]
-
-        def progress(trials_done: int, total: int) -> None:
-            bar.update(trials_done - done[0])
-            done[0] = trials_done
-
-        summary = record(sc, output, seed=seed, progress=progress)
+    with progress_bar(f"recording {sc.name}", len(sc.trials), show_pos=True) as advance:
+        summary = record(sc, output, seed=seed, progress=advance)
     click.echo(
         f"Recorded {output}: {summary.duration_s:.1f} s of simulated time, {summary.scans} "
         f"scans in {len(sc.trials)} trial(s), {summary.changes} world change(s), "

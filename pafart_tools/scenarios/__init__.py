@@ -15,8 +15,10 @@ def builtin_scenarios() -> dict[str, Path]:
 
 
 def resolve_scenario(name_or_path: str | Path) -> Path:
-    """A path as given when it exists, else the built-in scenario of that name."""
+    """A path as given when it exists, else the built-in scenario of that name (with or
+    without ``.toml``), else the path as given (reading it then fails, naming it)."""
     path = Path(name_or_path)
-    if path.exists() or path.suffix == ".toml":
+    if path.exists() or path.parent != Path("."):
         return path
-    return builtin_scenarios().get(str(name_or_path), path)
+    name = path.stem if path.suffix == ".toml" else path.name
+    return builtin_scenarios().get(name, path)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, ScenarioError
+from ..scenarios import builtin_scenarios, resolve_scenario
 
 __all__ = [
     "Change",
@@ -216,8 +217,12 @@ def _disc_hits(x: float, y: float, r: float, rect: Rect) -> bool:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file; raise ``ScenarioError`` with one line otherwise."""
-    path = Path(path)
+    """Read and validate a scenario file, or a built-in scenario by name (``smoke``,
+    ``exp2-object-removed.toml``); raise ``ScenarioError`` with one line otherwise."""
+    path = resolve_scenario(path)
+    if not path.exists():
+        raise ScenarioError(f"{path}: no such file and no built-in scenario of that name "
+                            f"(built-in: {', '.join(builtin_scenarios())})")
     try:
         raw = path.read_bytes()
     except OSError as exc:

@@ -1,0 +1,24 @@
+"""The README's Python examples run as written, each from an empty directory."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+BLOCKS = re.findall(r"^```python\n(.*?)^```", README.read_text(), flags=re.S | re.M)
+
+
+def test_the_readme_has_python_examples() -> None:
+    assert len(BLOCKS) >= 2
+
+
+@pytest.mark.parametrize("k", range(len(BLOCKS)))
+def test_readme_python_block_runs_from_an_empty_directory(k: int, tmp_path: Path) -> None:
+    out = subprocess.run([sys.executable, "-c", BLOCKS[k]], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=300, check=False)
+    assert out.returncode == 0, f"README block {k + 1} failed:\n{BLOCKS[k]}\n{out.stderr}"
