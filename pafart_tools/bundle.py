@@ -12,14 +12,17 @@ A bundle is built under a temporary name beside its target and renamed into plac
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
+import os
 import shutil
-import tempfile
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .atomic import temp_dir
 from .errors import PafartError
 
 __all__ = [
@@ -28,6 +31,8 @@ __all__ = [
     "Bundle",
     "BundleBuilder",
     "BundleError",
+    "find_log",
+    "log_reference",
     "read_bundle",
 ]
 
@@ -64,8 +69,7 @@ class BundleBuilder:
             raise BundleError(f"{self.target}: exists and is not a bundle directory")
         try:
             parent.mkdir(parents=True, exist_ok=True)
-            self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", suffix=".partial",
-                                             dir=parent))
+            self.tmp = temp_dir(self.target)
         except OSError as exc:
             raise BundleError(f"{self.target}: cannot write here: {exc.strerror or exc}") \
                 from None
@@ -96,6 +100,52 @@ class BundleBuilder:
 
     def abort(self) -> None:
         shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def log_reference(log: str | Path, bundle: str | Path) -> dict[str, str]:
+    """How a bundle names its log so that both may move: the absolute path, the path relative
+    to the bundle directory, the file name and its sha256 (``info.json``'s ``log*`` keys)."""
+    log = Path(os.path.abspath(log))
+    return {"log": str(log), "log_relative": os.path.relpath(log, os.path.abspath(bundle)),
+            "log_name": log.stem, "log_sha256": file_sha256(log)}
+
+
+def find_log(bundle: Bundle, candidates: Iterable[str | Path] = ()) -> Path:
+    """The bundle's log: at its recorded absolute or relative path, beside the bundle, or among
+    ``candidates`` (files the user points at); with a recorded sha256 only a file that has it."""
+    info = bundle.info
+    recorded = Path(str(info.get("log", "")))
+    name = recorded.name
+    places = [bundle.path / str(info["log_relative"])] if info.get("log_relative") else []
+    places += [recorded, bundle.path / name, bundle.path.parent / name]
+    places += [Path(c) for c in candidates]
+    want = info.get("log_sha256")
+    for place in places:
+        if name and place.is_file() and (not want or _sha256_of(place) == want):
+            return place
+    sha = f" (sha256 {want})" if want else ""
+    raise BundleError(f"{bundle.path}: its log {name or '?'}{sha} is not at {recorded} nor "
+                      "beside the bundle; point at it with --log PATH")
+
+
+_HASHES: dict[tuple[str, int, int], str] = {}
+
+
+def _sha256_of(path: Path) -> str:
+    """``file_sha256``, remembered per path, size and mtime (one report checks a log once)."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _HASHES:
+        _HASHES[key] = file_sha256(path)
+    return _HASHES[key]
 
 
 def _cell(value: Any) -> Any:

@@ -10,7 +10,6 @@ seconds of log time, at each world change (after it) and at each trial end.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import resource
 import subprocess
@@ -24,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .bundle import BundleBuilder
+from .bundle import BundleBuilder, log_reference
 from .errors import ConfigError, LogError
 from .logio import LogWriter, open_log
 from .logio import codecs as cdr
@@ -55,14 +54,6 @@ class ReplayResult:
     timeseries: list[dict[str, Any]]
     trials: list[dict[str, Any]]
     info: dict[str, Any]
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _git_commit() -> str | None:
@@ -152,7 +143,7 @@ def replay(
                 raise LogError(f"{log_path}: no laser scans to replay")
             info = {
                 "tool": "pafart-tools", "tool_version": __version__, "git_commit": _git_commit(),
-                "log": str(log_path), "log_name": log_path.stem, "log_sha256": _sha256(log_path),
+                **log_reference(log_path, output),
                 "scenario_name": meta.get("scenario_name"), "source": meta.get("source"),
                 "model": model, "pose": pose, "every": every, "gap": gap, "tol": tol,
                 "plan_eval": plan_eval,

@@ -12,13 +12,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .. import __version__
+from ..atomic import temp_file
 from ..errors import LogError
 from ..types import Event, Partition, Plan, Pose2D, Step, StepBatch, WorldUpdate
 from . import codecs
@@ -57,13 +57,10 @@ class LogWriter:
             raise LogError(f"{self.path}: writer is already open")
         if self.path.exists() and not self._overwrite:
             raise LogError(f"{self.path}: exists; choose another output or allow overwriting")
-        directory = self.path.parent if str(self.path.parent) else Path(".")
         try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".partial",
-                                       dir=directory)
+            fd, self._tmp = temp_file(self.path)
         except OSError as exc:
             raise LogError(f"{self.path}: cannot write here: {exc.strerror or exc}") from None
-        self._tmp = Path(tmp)
         self._file = os.fdopen(fd, "wb")
         self._writer = Writer(self._file, compression=CompressionType.LZ4)
         self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")

@@ -9,11 +9,11 @@ import io
 import math
 import os
 import shutil
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..atomic import temp_dir, temp_file
 from ..bundle import Bundle, BundleError, read_bundle
 from ..compare import load_rules
 from ..errors import ConfigError
@@ -122,7 +122,7 @@ def _or_nan(value):
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or Path("."))
+    fd, tmp = temp_file(path)
     try:
         with os.fdopen(fd, "w") as f:
             f.write(text)
@@ -144,9 +144,13 @@ def build_report(
     save_table_to: str | Path | None = None,
     progress: Callable[[int, int], None] | None = None,
     save_trials_to: str | Path | None = None,
+    logs: Sequence[str | Path] = (),
 ) -> ReportResult:
     """Write ``output`` (HTML) and its figures as PNGs in ``<stem>_figures/`` beside it;
-    optionally the comparison table and the per-trial table as .csv, .md or .tex."""
+    optionally the comparison table and the per-trial table as .csv, .md or .tex.
+
+    Each bundle's log is found where ``info.json`` says, beside the bundle, or among ``logs``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -164,7 +168,7 @@ def build_report(
     figures_dir = output.with_name(f"{output.stem}_figures")
     try:
         output.parent.mkdir(parents=True, exist_ok=True)
-        tmp_dir = Path(tempfile.mkdtemp(prefix=f".{figures_dir.name}.", dir=output.parent))
+        tmp_dir = temp_dir(figures_dir)
     except OSError as exc:
         raise ConfigError(f"{output}: cannot write here: {exc.strerror or exc}") from None
     figures: list[tuple[str, str, bytes]] = []  # (section, caption, png)
@@ -172,7 +176,7 @@ def build_report(
         by_log: dict[str, list[Bundle]] = {}
         for b in bundles:
             by_log.setdefault(b.info.get("log_name", b.path.name), []).append(b)
-        scenes = {b.path: load_scenes(b) for b in bundles}
+        scenes = {b.path: load_scenes(b, logs) for b in bundles}
         total = sum(len(s) for s in scenes.values()) + len(by_log)
         done = 0
         for log_name, group in by_log.items():

@@ -4,12 +4,13 @@ bundle's map.mcap snapshot at the trial's end."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..bundle import Bundle, BundleError
+from ..bundle import Bundle, find_log
 from ..logio import codecs, open_log
 from ..perception import sensor_pose
 from ..types import Event, Partition, Plan, Pose2D, Step, WorldUpdate
@@ -58,16 +59,9 @@ def map_snapshots(bundle_path: Path, stamps: list[int]) -> dict[int, np.ndarray]
     return out
 
 
-def _log_path(bundle: Bundle) -> Path:
-    log = Path(bundle.info.get("log", ""))
-    for candidate in (log, bundle.path / log.name, bundle.path.parent / log.name):
-        if candidate.is_file():
-            return candidate
-    raise BundleError(f"{bundle.path}: its log {log} is not found (looked beside the bundle too)")
-
-
-def load_scenes(bundle: Bundle) -> list[TrialScene]:
-    """One scene per trial of the bundle's log (the whole log as one scene without trials)."""
+def load_scenes(bundle: Bundle, logs: Sequence[str | Path] = ()) -> list[TrialScene]:
+    """One scene per trial of the bundle's log (the whole log as one scene without trials);
+    ``logs``: where else the log may be (``find_log``)."""
     pose_kind = bundle.info.get("pose", "odom")
     scenes: list[TrialScene] = []
     present: dict[str, tuple] = {}
@@ -90,7 +84,7 @@ def load_scenes(bundle: Bundle) -> list[TrialScene]:
         scenes.append(current)
         path, points = [], []
 
-    with open_log(_log_path(bundle)) as log:
+    with open_log(find_log(bundle, logs)) as log:
         mount = Pose2D(*(log.metadata.get("laser") or {}).get("mount", (0.0, 0.0, 0.0)))
         last = 0
         for record in log.records():
