@@ -10,6 +10,8 @@ from pafart_tools.logio.carmen import DEFAULT_MAX_RANGE, import_carmen
 from pafart_tools.logio.rosbag import import_rosbag
 from pafart_tools.types import Pose2D
 
+from .progress import fraction_bar
+
 
 @click.group("import")
 def import_group() -> None:
@@ -29,7 +31,8 @@ _OUTPUT = click.option("-o", "--output", required=True,
                    f"robot_front_laser_max, else {DEFAULT_MAX_RANGE:g}).")
 def carmen_command(file: Path, output: Path, max_range: float) -> None:
     """Import a CARMEN log (.clf/.log, gzipped or not)."""
-    summary = import_carmen(file, output, max_range=max_range)
+    with fraction_bar(f"importing {file.name}") as progress:
+        summary = import_carmen(file, output, max_range=max_range, progress=progress)
     skipped = ", ".join(f"{k} x{v}" for k, v in sorted(summary.skipped.items())) or "none"
     click.echo(f"Wrote {output}: {summary.scans} scans, {summary.odometry} odometry lines; "
                f"skipped message types: {skipped}; malformed lines: {summary.malformed}.")
@@ -55,7 +58,8 @@ def _pose(ctx, param, value: str | None) -> Pose2D | None:
 def rosbag_command(path: Path, output: Path, scan_topic: str | None, odom_topic: str | None,
                    static_pose: Pose2D | None) -> None:
     """Import a ROS 1 .bag, a ROS 2 bag folder or a ROS 2 .mcap."""
-    s = import_rosbag(path, output, scan_topic=scan_topic, odom_topic=odom_topic,
-                      static_pose=static_pose)
+    with fraction_bar(f"importing {path.name}") as progress:
+        s = import_rosbag(path, output, scan_topic=scan_topic, odom_topic=odom_topic,
+                          static_pose=static_pose, progress=progress)
     click.echo(f"Wrote {output}: {s.scans} scans from {s.scan_topic}, poses from "
                f"{s.pose_source}, read with {s.reader}.")

@@ -10,6 +10,8 @@ import click
 from pafart_tools.mapping import MODELS, parse_settings
 from pafart_tools.replay import replay
 
+from .progress import fraction_bar
+
 _SHOWN = ["n_categories", "false_occupied_area", "false_occupied_area_raw", "phantom_fars",
           "preservation", "rejection", "map_f1", "beam_contradiction", "hit_coverage",
           "pruned", "shrunk", "split", "model_bytes", "us_per_point", "us_per_scan",
@@ -47,15 +49,7 @@ def replay_command(log: Path, output: Path, model: str, settings: tuple[str, ...
     trials.csv and map.mcap. Parameters: see `pafart_tools.mapping.LearnerParams`.
     """
     params = parse_settings(settings)
-    with click.progressbar(length=1000, label=f"replaying {log.name} ({model})",
-                           file=click.get_text_stream("stderr")) as bar:
-        state = [0]
-
-        def progress(fraction: float) -> None:
-            done = int(fraction * 1000)
-            bar.update(done - state[0])
-            state[0] = done
-
+    with fraction_bar(f"replaying {log.name} ({model})") as progress:
         result = replay(log, output, model=model, params=params, pose=pose, every=every,
                         progress=progress, plan_eval=plan_eval)
     click.echo(f"Wrote {result.path}")

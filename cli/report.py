@@ -10,8 +10,10 @@ import click
 
 from pafart_tools.compare import compare_bundles, load_rules
 from pafart_tools.demo import run_demo
+from pafart_tools.mapping import MODELS
 from pafart_tools.report import build_report
 
+from .progress import progress_bar
 from .replay import format_value
 
 
@@ -25,19 +27,20 @@ from .replay import format_value
 @click.option("--save-trials", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the per-trial table (path length, optimal, ratio, splits, "
                    "merges...) as .csv, .md or .tex.")
+@click.option("--log", "logs", multiple=True,
+              type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="A log the bundles were replayed from, when it is no longer where info.json "
+                   "says (matched by sha256; repeatable).")
 def report_command(bundles: tuple[Path, ...], output: Path, save_table: Path | None,
-                   save_trials: Path | None) -> None:
-    """Draw BUNDLES: maps per trial, metrics over time, and a table comparing them."""
-    with click.progressbar(length=1, label="drawing", file=click.get_text_stream("stderr")) as bar:
-        state = [0]
+                   save_trials: Path | None, logs: tuple[Path, ...]) -> None:
+    """Draw BUNDLES: maps per trial, metrics over time, and a table comparing them.
 
-        def progress(done: int, total: int) -> None:
-            bar.length = total
-            bar.update(done - state[0])
-            state[0] = done
-
+    Each bundle's log is looked for at its recorded path, relative to the bundle, beside it,
+    and among the --log files.
+    """
+    with progress_bar("drawing", show_pos=True) as progress:
         result = build_report(bundles, output, save_table, progress=progress,
-                              save_trials_to=save_trials)
+                              save_trials_to=save_trials, logs=logs)
     click.echo(f"Wrote {result.html} and {len(result.figures)} figure(s) in "
                f"{result.figures[0].parent if result.figures else '-'}")
     for table in (save_table, save_trials):
@@ -76,10 +79,9 @@ def compare_command(base: Path, new: Path, rules: Path | None) -> None:
               default=Path("pafart-demo"), show_default=True, help="Directory to write into.")
 def demo_command(output: Path) -> None:
     """Record the paper's Experiment 2, replay it with pafartna, fartna and grid, and report."""
-    def progress(message: str) -> None:
-        click.echo(message, err=True)
-
-    result = run_demo(output, progress=progress)
+    with progress_bar(f"demo: record, replay ({', '.join(MODELS)}), report", show_pos=True) \
+            as progress:
+        result = run_demo(output, progress=progress)
     click.echo(f"Report: {result.html}")
     for row in result.table:
         click.echo(f"  {row['bundle']:<34} false_occupied_area "

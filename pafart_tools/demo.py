@@ -17,18 +17,22 @@ __all__ = ["DEMO_SCENARIO", "run_demo"]
 DEMO_SCENARIO = "exp2-object-removed"
 
 
-def run_demo(output: str | Path, progress: Callable[[str], None] | None = None,
+def run_demo(output: str | Path, progress: Callable[[int, int], None] | None = None,
              scenario: str = DEMO_SCENARIO) -> ReportResult:
-    """Write ``log.mcap``, one bundle per model and ``report.html`` into ``output``."""
-    say = progress or (lambda message: None)
+    """Write ``log.mcap``, one bundle per model and ``report.html`` into ``output``.
+
+    ``progress(done, total)`` counts the stages: the recording, one replay per model, the report.
+    """
+    say = progress or (lambda done, total: None)
+    stages = len(MODELS) + 2
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     log = output / f"{scenario}.mcap"
-    say(f"recording {scenario} -> {log}")
+    say(0, stages)
     record(builtin_scenarios()[scenario], log)
     bundles = []
-    for model in MODELS:
-        say(f"replaying with {model}")
+    for k, model in enumerate(MODELS):
+        say(k + 1, stages)
         bundles.append(replay(log, output / f"{scenario}-{model}", model=model).path)
-    say("drawing the report")
+    say(stages - 1, stages)
     return build_report(bundles, output / "report.html", output / "table.md")

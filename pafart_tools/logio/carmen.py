@@ -326,9 +326,9 @@ def _max_range_param(params: dict[str, str]) -> float | None:
 
 
 def import_carmen(path: str | Path, output: str | Path, max_range: float | None = None,
-                  margin: float = 1.0, progress: Callable[[int], None] | None = None
+                  margin: float = 1.0, progress: Callable[[float], None] | None = None
                   ) -> CarmenSummary:
-    """Convert a CARMEN log to ``output``.
+    """Convert a CARMEN log to ``output``; ``progress(fraction)`` follows the writing.
 
     The log is parsed once into memory (a scan is a few kB), since RAWLASER poses need the
     ODOM lines that follow them and the world bounds need every scan before writing.
@@ -409,7 +409,7 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
                      "laser"), None))
             run = [item] if item is not None else []
             if progress is not None:
-                progress(k)
+                progress(k / len(placed))
     return summary
 
 

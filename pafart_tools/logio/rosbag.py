@@ -37,6 +37,7 @@ class RosbagSummary:
     reader: str = "rosbags"
     scan_topic: str = ""
     topics: dict[str, str] = field(default_factory=dict)
+    messages: int = 0  # in the bag, as its index says (0 when read without the index)
 
 
 def _yaw(q) -> float:
@@ -164,6 +165,7 @@ def _messages(path: Path, summary: RosbagSummary):
     try:
         with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
             summary.topics = {c.topic: c.msgtype for c in reader.connections}
+            summary.messages = reader.message_count
             for connection, stamp, raw in reader.messages():
                 yield connection.topic, connection.msgtype, stamp, \
                     reader.deserialize(raw, connection.msgtype)
@@ -197,9 +199,12 @@ def _interp(t: np.ndarray, p: np.ndarray, at: int) -> Pose2D:
 
 def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None = None,
                   odom_topic: str | None = None, static_pose: Pose2D | None = None,
-                  margin: float = 1.0, progress: Callable[[int], None] | None = None
+                  margin: float = 1.0, progress: Callable[[float], None] | None = None
                   ) -> RosbagSummary:
-    """Convert a bag to ``output``; scans and poses are gathered in memory, then written."""
+    """Convert a bag to ``output``; scans and poses are gathered in memory, then written.
+
+    ``progress(fraction)``: reading the bag is the first half, writing the log the second.
+    """
     path = Path(path)
     if not path.exists():
         raise LogError(f"{path}: no such file or directory")
@@ -208,7 +213,9 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
     odom: dict[str, list] = {}
     tf: list[tuple[int, float, float, float]] = []
     mount: dict[str, Pose2D] = {}
-    for topic, kind, stamp, msg in _messages(path, summary):
+    for count, (topic, kind, stamp, msg) in enumerate(_messages(path, summary)):
+        if progress is not None and count % 500 == 0 and summary.messages:
+            progress(0.5 * count / summary.messages)
         if kind == "sensor_msgs/msg/LaserScan" and (scan_topic is None or topic == scan_topic):
             if scan_topic is None and summary.scan_topic and topic != summary.scan_topic:
                 continue
@@ -283,6 +290,6 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
         for k, (scan, robot) in enumerate(placed):
             log.write_step(Step(scan.stamp_ns, scan, None, robot, None))
             if progress is not None and k % 500 == 0:
-                progress(k)
+                progress(0.5 + 0.5 * k / len(placed))
     summary.scans = len(placed)
     return summary
