@@ -1,4 +1,4 @@
-"""Map-quality metrics (``shared/design/ARCHITECTURE.md``, "Metrics"), computed exactly.
+"""Map-quality metrics (``docs/metrics.md``), computed exactly.
 
 F is the model's occupied region (FAR boxes or occupied cells), O the true obstacles with the
 world's boundary walls. Areas are exact areas of unions of boxes, computed by a sweep in numba

@@ -15,7 +15,7 @@ __all__ = ["record", "scenario_metadata"]
 
 
 def scenario_metadata(scenario: Scenario, seed: int) -> dict:
-    """The ``pafart`` metadata record of a simulated log (ARCHITECTURE.md, log contract)."""
+    """The ``pafart`` metadata record of a simulated log (docs/log-contract.md)."""
     return {
         "source": "sim",
         "scenario_name": scenario.name,

@@ -11,6 +11,7 @@ from pafart_tools.geometry import ray_box_distance
 from pafart_tools.metrics import (
     GroundTruth,
     beam_metrics,
+    false_occupied_area,
     phantom_count,
     point_box_distances,
     points_near_boxes,
@@ -80,3 +81,11 @@ def test_ground_truth_files_points_by_surface_and_forgets_readded_ids() -> None:
     assert np.allclose(truth.surface_points("removed")[:, 0], 2.0, atol=0.01)
     truth.apply(WorldUpdate(2, {"box": (2.0, 1.5, 3.0, 3.5)}, ()))
     assert len(truth.surface_points("present")) == 0 == len(truth.surface_points("removed"))
+
+
+def test_the_worked_example_of_docs_metrics() -> None:
+    """docs/metrics.md: one obstacle, one FAR reaching 0.5 m past its top, g = 0.25 m."""
+    far, obstacle, bounds = np.array([[1, 1, 2, 2.5]]), np.array([[1.0, 1, 2, 2]]), (0, 0, 4, 4)
+    assert false_occupied_area(far, obstacle, bounds, 0.25) == pytest.approx(0.75, abs=1e-12)
+    assert false_occupied_area(far, obstacle, bounds, 0.0) == pytest.approx(0.5, abs=1e-12)
+    assert phantom_count(far, obstacle, bounds, 0.05) == 0

@@ -1,4 +1,4 @@
-"""Navigation foundations (navigation.md invariants 1–3) and the reference shortest path."""
+"""Navigation foundations (docs/navigation.md, invariants 1–3) and the reference shortest path."""
 
 from __future__ import annotations
 

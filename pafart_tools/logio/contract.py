@@ -1,4 +1,4 @@
-"""The log contract (``shared/design/ARCHITECTURE.md``): topics, types, frames, metadata keys."""
+"""The log contract (``docs/log-contract.md``): topics, types, frames, metadata keys."""
 
 from __future__ import annotations
 

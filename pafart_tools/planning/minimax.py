@@ -1,4 +1,4 @@
-"""Parti-game's outcome database and its minimax shortest path J_WC (navigation.md)."""
+"""Parti-game's outcome database and its minimax shortest path J_WC (docs/navigation.md)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ class Outcomes:
     """(i, j) -> {k: count}: the cells reached when aiming from cell i at neighbour j.
 
     With no record, OUTCOMES(i, j) = {j}: the optimistic assumption. Deviation from
-    navigation.md: a record keeps its count only, not its source or the FAR ids that blocked
+    the origin design: a record keeps its count only, not its source or the FAR ids that blocked
     the motion; when FARs are removed, ``PartiGame.forget_regions`` forgets the records of the
     cells meeting them instead of the records those FARs blocked.
     """

@@ -1,5 +1,5 @@
 """Parti-game on the multiresolution partition: minimax planning, the step loop, the splitting of
-losing cells [MA95] and the merging of cells where the world got simpler (navigation.md).
+losing cells [MA95] and the merging of cells where the world got simpler (docs/navigation.md).
 
 The robot can only move straight and detect obstacles; ``Mover`` is that ability, in the true
 world (real mode) or in the learned FART model with its security border gap (predictive mode,

@@ -1,4 +1,4 @@
-"""The multiresolution partition of parti-game (``shared/design/navigation.md``): a kd-tree over
+"""The multiresolution partition of parti-game (``docs/navigation.md``): a kd-tree over
 the world rectangle whose leaves are cells with never-reused integer ids.
 
 A cell is the half-open box [x0, x1) × [y0, y1); the world's maximum edges are closed.

@@ -1,4 +1,4 @@
-"""Scenario files, format 1 (``shared/design/scenario-format.md``): load, validate, default.
+"""Scenario files, format 1 (``docs/scenario-format.md``): load, validate, default.
 
 Every refusal is one ``ScenarioError`` line naming the file, the key path and what is wrong, e.g.
 ``exp2.toml: trials[1].changes[0].remove: unknown obstacle 'box-x'``. Angles in the file are
@@ -97,7 +97,7 @@ class IrSpec:
 
 @dataclass(frozen=True)
 class NavigationSpec:
-    """Goal mode (navigation.md): parti-game with POTF on the online map."""
+    """Goal mode (docs/navigation.md): parti-game with POTF on the online map."""
 
     model: str = "pafartna"  # the online map learner: pafartna or fartna
     sbg: float = 1.0  # security border gap, a fraction of the robot radius
