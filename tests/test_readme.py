@@ -22,3 +22,14 @@ def test_readme_python_block_runs_from_an_empty_directory(k: int, tmp_path: Path
     out = subprocess.run([sys.executable, "-c", BLOCKS[k]], cwd=tmp_path, capture_output=True,
                          text=True, timeout=300, check=False)
     assert out.returncode == 0, f"README block {k + 1} failed:\n{BLOCKS[k]}\n{out.stderr}"
+
+
+@pytest.mark.parametrize("page", [README, *sorted((README.parent / "docs").glob("*.md"))],
+                         ids=lambda p: p.name)
+def test_links_point_at_files_in_the_repository(page: Path) -> None:
+    """A clone has no shared/: the README and docs/ link only to files the repository holds."""
+    text = page.read_text()
+    assert "shared/" not in text
+    for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text):
+        if "://" not in target:
+            assert (page.parent / target).exists(), f"{page.name} links to missing {target}"
