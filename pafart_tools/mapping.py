@@ -303,7 +303,8 @@ class _Grid:
         self.clear_no_return = p.grid_clear_no_return
 
     def insert(self, scan, sensor: Pose2D) -> int:
-        """Ray-trace one scan; return its number of returns."""
+        """Ray-trace one scan (in counter-clockwise beam order); return its number of returns."""
+        scan = scan.counter_clockwise()
         self.scan_id += 2
         _grid_insert(self.logodds, self.touched, self.scan_id, self.x0, self.y0, self.res,
                      sensor.x, sensor.y, sensor.theta + scan.angles_rad, scan.ranges_m,

@@ -275,6 +275,7 @@ class GroundTruth:
 
     def observe(self, scan: Scan, sensor: Pose2D) -> None:
         """File each return (seen from the true sensor pose) under the surface it lies on."""
+        scan = scan.counter_clockwise()
         beams = len(scan.ranges_m)
         if 2 * (self._n_keys + beams) > len(self._table):  # keys hold half the table's slots
             self._rebuild(self._keys[: self._n_keys], 2 * (self._n_keys + beams))
@@ -457,6 +458,7 @@ def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float) -> di
     A beam's free part runs from the sensor to ``tol`` short of its return; no-return beams
     are left out (how far they saw is not known).
     """
+    scan = scan.counter_clockwise()
     fars = np.ascontiguousarray(fars, dtype=np.float64).reshape(-1, 4)
     r = np.ascontiguousarray(scan.ranges_m, dtype=np.float64)
     crossing, explained, hit = _beam_kernel(sensor.x, sensor.y, sensor.theta, scan.angle_min,

@@ -95,7 +95,9 @@ def sensor_pose(robot: Pose2D, mount: Pose2D) -> Pose2D:
 
 def scan_points(scan: Scan, sensor: Pose2D, params: PerceptionParams,
                 max_range: float | None = None) -> np.ndarray:
-    """(n, 2) world points of the scan's valid returns (finite, within [min_range, max_range])."""
+    """(n, 2) world points of the scan's valid returns (finite, within [min_range, max_range]),
+    in counter-clockwise beam order whatever the scan's."""
+    scan = scan.counter_clockwise()
     limit = scan.range_max if max_range is None else min(max_range, scan.range_max)
     dense = len(scan.ranges_m) > 2 and abs(scan.angle_increment) <= _DENSE
     return _scan_points(np.ascontiguousarray(scan.ranges_m, dtype=np.float64), scan.angle_min,
@@ -176,10 +178,11 @@ def _sector_array(n_beams: int, angle_increment: float, sector_deg: float) -> np
 
 @lru_cache(maxsize=64)
 def sector_beams(n_beams: int, angle_increment: float, sector_deg: float) -> list[tuple[int, int]]:
-    """Split a scan into consecutive beam ranges [k0, k1] of at most ``sector_deg`` each."""
-    if n_beams < 2 or angle_increment <= 0:
+    """Split a scan into consecutive beam ranges [k0, k1] of at most ``sector_deg`` each
+    (either beam order: the ranges are of beam indices)."""
+    if n_beams < 2 or angle_increment == 0:
         return []
-    aperture = angle_increment * (n_beams - 1)
+    aperture = abs(angle_increment) * (n_beams - 1)
     count = max(1, math.ceil(aperture / math.radians(sector_deg) - 1e-9))
     edges = np.linspace(0, n_beams - 1, count + 1).round().astype(int)
     return [(int(a), int(b)) for a, b in itertools.pairwise(edges) if b > a]
@@ -334,8 +337,10 @@ def removal_decisions(rects: np.ndarray, scan: Scan, sensor: Pose2D,
     """Section V for a laser scan against world FARs (N, 4), every sector in one pass.
 
     Decisions are made against the FARs as given; a FAR two sectors would change takes the
-    first sector's decision, and the next scan sees the result.
+    first sector's decision, and the next scan sees the result. A clockwise scan is read in
+    counter-clockwise order (sectors, A and Γ are walked by increasing angle).
     """
+    scan = scan.counter_clockwise()
     rects = np.ascontiguousarray(rects, dtype=np.float64).reshape(-1, 4)
     sectors = _sector_array(len(scan.ranges_m), scan.angle_increment, params.sector_deg)
     if len(rects) == 0 or not len(sectors):

@@ -34,6 +34,15 @@ class Scan(NamedTuple):
         """Beam angles in the sensor frame (read-only: shared by scans of one geometry)."""
         return _beam_angles(self.angle_min, self.angle_increment, len(self.ranges_m))
 
+    def counter_clockwise(self) -> Scan:
+        """The same beams in order of increasing angle. Many real lidars publish clockwise
+        scans (``angle_increment < 0``); code that walks beams by angle takes this view."""
+        if self.angle_increment >= 0:
+            return self
+        last = self.angle_min + self.angle_increment * (len(self.ranges_m) - 1)
+        return self._replace(ranges_m=self.ranges_m[::-1], angle_min=last,
+                             angle_increment=-self.angle_increment)
+
 
 class Step(NamedTuple):
     """Everything the robot sensed at one time stamp."""
