@@ -12,6 +12,7 @@ from numba import njit
 
 __all__ = [
     "Scaling",
+    "box_minus",
     "cast_rays",
     "disc_clearance",
     "largest_inner_subrect",
@@ -308,3 +309,31 @@ def rect_slice(ox, oy, heading, x0, y0, x1, y1):
         a = np.arctan2(-s * dx + c * dy, c * dx + s * dy)
         lo, hi = min(lo, a), max(hi, a)
     return lo, hi, radius
+
+
+Box = tuple[float, float, float, float]
+
+
+def box_minus(box: Box, holes: list[Box]) -> list[Box]:
+    """``box`` less the union of ``holes``, as boxes: one box minus one hole leaves up to four
+    slabs (left, right, then below and above between them). Boxes are closed and may be
+    degenerate (a FAR on a wall face is a segment): a slab is kept when it has extent along the
+    axis it was cut on."""
+    parts = [tuple(float(v) for v in box)]
+    for hx0, hy0, hx1, hy1 in holes:
+        rest = []
+        for x0, y0, x1, y1 in parts:
+            ix0, iy0, ix1, iy1 = max(x0, hx0), max(y0, hy0), min(x1, hx1), min(y1, hy1)
+            if ix0 > ix1 or iy0 > iy1:
+                rest.append((x0, y0, x1, y1))
+                continue
+            if ix0 > x0:
+                rest.append((x0, y0, ix0, y1))
+            if x1 > ix1:
+                rest.append((ix1, y0, x1, y1))
+            if iy0 > y0:
+                rest.append((ix0, y0, ix1, iy0))
+            if y1 > iy1:
+                rest.append((ix0, iy1, ix1, y1))
+        parts = rest
+    return parts

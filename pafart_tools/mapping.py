@@ -23,7 +23,7 @@ from numba import njit
 
 from .errors import ConfigError
 from .fart import PAFARTNA
-from .geometry import Scaling
+from .geometry import Scaling, box_minus
 from .perception import (
     PRUNE,
     SPLIT,
@@ -96,11 +96,18 @@ def parse_settings(settings: Iterable[str], base: LearnerParams | None = None) -
 
 
 class MapEvent(NamedTuple):
-    """created | grown | shrunk | split | pruned, with the FAR's stable id and world box."""
+    """created | grown | shrunk | split | pruned, with the FAR's stable id and world box.
+
+    ``rect`` is the FAR's box after the event (for ``pruned``, the box that went). ``freed``
+    is the region the laser showed free and the map gave up: the whole box for ``pruned``; for
+    ``shrunk`` the old box less what remains of it (the kept box and, with a split, the new
+    piece, whose own ``split`` event frees nothing). Planning forgets what it learned there.
+    """
 
     kind: str
     far_id: int
     rect: tuple[float, float, float, float]
+    freed: tuple[tuple[float, float, float, float], ...] = ()
 
 
 class MapLearner:
@@ -236,11 +243,14 @@ class MapLearner:
             far_id = self.far_ids[d.index]
             if d.action == PRUNE:
                 self._prune(d.index)
-                events.append(MapEvent("pruned", far_id, tuple(rects[d.index])))
+                box = tuple(rects[d.index])
+                events.append(MapEvent("pruned", far_id, box, (box,)))
                 continue
             lo, hi = self.scaling.rect_to_unit(d.keep)
             self.net.direct_update(d.index, lo, hi)
-            events.append(MapEvent("shrunk", far_id, tuple(d.keep)))
+            remains = [d.keep] if d.new is None else [d.keep, d.new]
+            events.append(MapEvent("shrunk", far_id, tuple(d.keep),
+                                   tuple(box_minus(tuple(rects[d.index]), remains))))
             if d.action == SPLIT:
                 lo, hi = self.scaling.rect_to_unit(d.new)
                 self.net.direct_create(lo, hi)

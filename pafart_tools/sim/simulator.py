@@ -321,7 +321,7 @@ class _Simulation:
         batch = self._queue[-1]
         step = batch.steps()[-1]
         events = self.learner.update(step, step.odom)
-        self._removed += [e.rect for e in events if e.kind in ("pruned", "shrunk", "split")]
+        self._removed += [region for e in events for region in e.freed]
 
     def _grown_fars(self) -> np.ndarray:
         gap = self.sc.navigation.sbg * self.sc.robot.radius
