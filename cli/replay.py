@@ -14,6 +14,7 @@ from .progress import fraction_bar
 
 _SHOWN = ["n_categories", "false_occupied_area", "false_occupied_area_raw", "phantom_fars",
           "preservation", "rejection", "map_f1", "beam_contradiction", "hit_coverage",
+          "free_intrusion", "beam_contradiction_mean", "hit_coverage_mean", "free_intrusion_mean",
           "pruned", "shrunk", "split", "model_bytes", "us_per_point", "us_per_scan",
           "realtime_factor"]
 

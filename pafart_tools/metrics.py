@@ -452,11 +452,65 @@ def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
     return crossing, explained, hit
 
 
-def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float) -> dict[str, float]:
-    """Ground-truth-free: beams whose free part crosses F, and hits that F explains.
+@njit(cache=True)
+def _free_intrusion_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, reach, boxes, tol):
+    """(length of the beams' free parts inside the union of boxes, total free length).
 
-    A beam's free part runs from the sensor to ``tol`` short of its return; no-return beams
-    are left out (how far they saw is not known).
+    A beam's free part is [0, r − tol] for a return r, [0, reach] for a no-return. Inside a box
+    is its ray interval [t_in, t_out] (slab method, closed boxes; a segment box has none of
+    positive length); a beam's intervals are merged so that overlapping boxes count once.
+    """
+    n, m = ranges.shape[0], boxes.shape[0]
+    spans = np.empty((max(m, 1), 2))
+    inside, total = 0.0, 0.0
+    for k in range(n):
+        r = ranges[k]
+        length = max(r - tol, 0.0) if np.isfinite(r) and r <= range_max else reach
+        if length <= 0.0:
+            continue
+        total += length
+        a = theta + (angle_min + inc * k)
+        dx, dy = np.cos(a), np.sin(a)
+        count = 0
+        for b in range(m):
+            lo, hi = 0.0, length
+            for axis in range(2):
+                o, d = (ox, dx) if axis == 0 else (oy, dy)
+                b0, b1 = (boxes[b, 0], boxes[b, 2]) if axis == 0 else (boxes[b, 1], boxes[b, 3])
+                if d == 0.0:
+                    if o < b0 or o > b1:
+                        hi = -1.0
+                    continue
+                t0, t1 = (b0 - o) / d, (b1 - o) / d
+                if t0 > t1:
+                    t0, t1 = t1, t0
+                lo, hi = max(lo, t0), min(hi, t1)
+            if hi > lo:
+                spans[count, 0], spans[count, 1] = lo, hi
+                count += 1
+        if count == 0:
+            continue
+        order = np.argsort(spans[:count, 0])
+        start, end = spans[order[0], 0], spans[order[0], 1]
+        for q in range(1, count):
+            s0, s1 = spans[order[q], 0], spans[order[q], 1]
+            if s0 > end:
+                inside += end - start
+                start, end = s0, s1
+            else:
+                end = max(end, s1)
+        inside += end - start
+    return inside, total
+
+
+def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float,
+                 reach: float = 8.0) -> dict[str, float]:
+    """Ground-truth-free metrics of a scan against the map F = ``fars`` (docs/metrics.md).
+
+    ``beam_contradiction``: beams whose free part (sensor to ``tol`` short of the return)
+    crosses F; ``hit_coverage``: returns within ``tol`` of F (no-return beams are left out of
+    both); ``free_intrusion``: the share of the beams' free length inside F, no-returns counting
+    as free up to ``reach`` (the perceptual range).
     """
     scan = scan.counter_clockwise()
     fars = np.ascontiguousarray(fars, dtype=np.float64).reshape(-1, 4)
@@ -466,4 +520,8 @@ def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float) -> di
     usable = hit & (r - tol > 0)
     contradiction = float(crossing[usable].mean()) if usable.any() else float("nan")
     coverage = float(explained[hit].mean()) if hit.any() else float("nan")
-    return {"beam_contradiction": contradiction, "hit_coverage": coverage}
+    inside, total = _free_intrusion_kernel(sensor.x, sensor.y, sensor.theta, scan.angle_min,
+                                           scan.angle_increment, r, scan.range_max,
+                                           float(reach), fars, tol)
+    return {"beam_contradiction": contradiction, "hit_coverage": coverage,
+            "free_intrusion": inside / total if total > 0 else float("nan")}

@@ -36,9 +36,9 @@ from .types import Event, Pose2D, Step, WorldUpdate
 
 __all__ = ["TIMESERIES_COLUMNS", "TRIAL_COLUMNS", "ReplayResult", "replay"]
 
+PREDICTION_METRICS = ["beam_contradiction", "hit_coverage", "free_intrusion"]
 METRIC_COLUMNS = ["n_categories", "false_occupied_area", "false_occupied_area_raw",
-                  "phantom_fars", "preservation", "rejection", "map_f1", "beam_contradiction",
-                  "hit_coverage"]
+                  "phantom_fars", "preservation", "rejection", "map_f1", *PREDICTION_METRICS]
 TIMESERIES_COLUMNS = ["t", "trial", "event", *METRIC_COLUMNS, "scans", "points"]
 NAVIGATION_COLUMNS = ["real_aims", "predictive_aims", "splits", "merges"]
 TRIAL_COLUMNS = ["trial", "t_start", "t_end", "elapsed_time", "path_length", "optimal_length",
@@ -190,6 +190,7 @@ class _Run:
         self.stamp = 0
         self.plan_eval = plan_eval
         self._trial_task: tuple | None = None
+        self._unpredicted: list[dict[str, Any]] = []  # rows waiting for the next scan
 
     def feed(self, record: Step | WorldUpdate | Event) -> None:
         if isinstance(record, WorldUpdate):
@@ -211,8 +212,7 @@ class _Run:
                 optimal = row_of_trial.get("optimal_length")
                 if optimal and row_of_trial.get("path_length") is not None:
                     row_of_trial["ratio"] = row_of_trial["path_length"] / optimal
-                row = self.evaluate(record.stamp_ns, "trial_end")
-                row_of_trial.update({k: row[k] for k in METRIC_COLUMNS})
+                row_of_trial["_evaluation"] = self.evaluate(record.stamp_ns, "trial_end")
         elif isinstance(record, Step):
             self.step(record)
 
@@ -246,6 +246,8 @@ class _Run:
             other = "truth" if self.pose == "odom" else "odom"
             raise LogError(f"{self.log_path}: the log has no {self.pose} pose at t = "
                            f"{step.stamp_ns / 1e9:.3f} s; try --pose {other}")
+        if self._unpredicted:
+            self._predict(step, robot)
         start = time.perf_counter()
         for event in self.learner.update(step, robot):
             self.events[event.kind] = self.events.get(event.kind, 0) + 1
@@ -271,30 +273,51 @@ class _Run:
             row.update(map_metrics(rects, self.truth, self.gap))
         else:
             row.update(dict.fromkeys(GROUND_TRUTH_METRICS, float("nan")))
-        step = self.last_step
-        if step is not None:  # the current scan against the map, in the map's own frame
-            robot = step.odom if self.pose == "odom" else step.truth
-            row.update(beam_metrics(rects, step.laser,
-                                    sensor_pose(robot, self.learner.laser_mount), self.truth.tol))
+        row.update(dict.fromkeys(PREDICTION_METRICS, float("nan")))
+        self._unpredicted.append(row)
         self.recorder.snapshot(stamp_ns, rects)
         self.rows.append(row)
         return row
 
+    def _predict(self, step: Step, robot: Pose2D) -> None:
+        """The ground-truth-free metrics of the rows waiting: how well the map as it was at
+        their evaluation (nothing has been learned since) predicts this scan, before the map
+        learns it, in the map's own frame."""
+        metrics = beam_metrics(self.learner.rects(), step.laser,
+                               sensor_pose(robot, self.learner.laser_mount), self.truth.tol,
+                               self.learner.params.perceptual_range)
+        for row in self._unpredicted:
+            row.update(metrics)
+        self._unpredicted = []
+
     def finish(self) -> None:
-        """A last evaluation at the last scan, unless one was made there already."""
+        """A last evaluation at the last scan, unless one was made there already. The rows
+        after the last scan have no scan to predict: their prediction metrics stay NaN."""
         if self.scans and (not self.rows or self.rows[-1]["t"] * 1e9 < self.stamp):
             self.evaluate(self.stamp, "end")
 
     def trial_rows(self) -> list[dict[str, Any]]:
-        return [self.trials[k] for k in sorted(self.trials)]
+        """One row per trial, with the metrics of the evaluation at its end."""
+        rows = []
+        for k in sorted(self.trials):
+            row = {c: v for c, v in self.trials[k].items() if c != "_evaluation"}
+            evaluation = self.trials[k].get("_evaluation")
+            if evaluation is not None:
+                row.update({c: evaluation[c] for c in METRIC_COLUMNS})
+            rows.append(row)
+        return rows
 
     def summary(self, wall_seconds: float, log_seconds: float) -> dict[str, float]:
-        last = self.rows[-1]
         learner = self.learner
         x0, y0, x1, y1 = learner.bounds
         grid_bytes = math.ceil((x1 - x0) / 0.05) * math.ceil((y1 - y0) / 0.05) * 4
         points = max(learner.points_learned, 1)
-        summary: dict[str, float] = {k: last[k] for k in METRIC_COLUMNS}
+        summary: dict[str, float] = {}
+        for k in METRIC_COLUMNS:  # the final value (the last one defined) and the log's mean
+            values = np.array([row[k] for row in self.rows], dtype=np.float64)
+            defined = values[~np.isnan(values)]
+            summary[k] = float(defined[-1]) if len(defined) else float("nan")
+            summary[f"{k}_mean"] = float(defined.mean()) if len(defined) else float("nan")
         summary.update({
             "scans": self.scans,
             "points": learner.points_learned,

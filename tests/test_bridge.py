@@ -185,8 +185,8 @@ def test_people_replay_pafartna_contradicts_fewer_beams(tmp_path: Path) -> None:
         run = replay(log, tmp_path / model, model=model)
         with open(run.path / "timeseries.csv") as f:
             rows = list(csv.DictReader(f))
-        values = np.array([float(r["beam_contradiction"]) for r in rows])
-        late[model] = values[3 * len(values) // 4 :].mean()
+        values = np.array([float(r["beam_contradiction"] or "nan") for r in rows])
+        late[model] = np.nanmean(values[3 * len(values) // 4 :])  # the last row predicts none
         assert math.isnan(run.summary["false_occupied_area"])  # no ground truth
         assert run.summary["model_bytes"] < run.summary["grid_bytes_same_area"]
     assert late["pafartna"] < late["fartna"]

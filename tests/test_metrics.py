@@ -58,7 +58,8 @@ def test_beam_kernel_equals_its_definition(aperture_deg: float) -> None:
         points = np.ascontiguousarray(o[hit] + r[hit, None] * d[hit])
         expected = {"beam_contradiction": crossing[hit & (free > 0)].mean(),
                     "hit_coverage": points_near_boxes(points, fars, 0.05).mean()}
-        assert beam_metrics(fars, scan, pose, 0.05) == expected
+        got = beam_metrics(fars, scan, pose, 0.05)
+        assert {k: got[k] for k in expected} == expected
 
 
 def test_phantoms_are_fars_far_from_everything() -> None:
@@ -89,3 +90,47 @@ def test_the_worked_example_of_docs_metrics() -> None:
     assert false_occupied_area(far, obstacle, bounds, 0.25) == pytest.approx(0.75, abs=1e-12)
     assert false_occupied_area(far, obstacle, bounds, 0.0) == pytest.approx(0.5, abs=1e-12)
     assert phantom_count(far, obstacle, bounds, 0.05) == 0
+
+
+def _free_intrusion_by_shapely(fars, scan, pose, tol, reach) -> float:
+    """The brute force: each beam's free segment as a shapely line, its length inside the
+    union of the boxes as polygons."""
+    from shapely import LineString, box, unary_union
+
+    occupied = unary_union([box(*f) for f in fars])
+    inside = total = 0.0
+    for r, a in zip(scan.ranges_m, pose.theta + scan.angles_rad, strict=True):
+        hit = np.isfinite(r) and r <= scan.range_max
+        length = max(r - tol, 0.0) if hit else reach
+        if length <= 0:
+            continue
+        line = LineString([(pose.x, pose.y), (pose.x + length * math.cos(a),
+                                              pose.y + length * math.sin(a))])
+        total += length
+        inside += line.intersection(occupied).length
+    return inside / total
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_free_intrusion_equals_shapely(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 60))
+    r = np.where(rng.random(n) < 0.3, np.inf, rng.uniform(0.0, 4.0, n))
+    inc = float(rng.choice([-1, 1]) * rng.uniform(0.005, 0.1))
+    scan = Scan(0, r, float(rng.uniform(-3, 3)), inc, 0.0, 4.0, "laser")
+    pose = Pose2D(*rng.uniform(-1, 1, 2), float(rng.uniform(-4, 4)))
+    corner = rng.uniform(-3, 3, (25, 2))
+    fars = np.column_stack([corner, corner + rng.uniform(0.01, 1.5, (25, 2))])  # overlapping
+    got = beam_metrics(fars, scan, pose, 0.05, reach=6.0)["free_intrusion"]
+    assert got == pytest.approx(_free_intrusion_by_shapely(fars, scan, pose, 0.05, 6.0),
+                                rel=1e-9, abs=1e-12)
+
+
+def test_free_intrusion_worked_example() -> None:
+    """docs/metrics.md: two beams from the origin; one returns at 3 m through a FAR 1 m deep,
+    one sees nothing (free up to the 4 m reach) and crosses no FAR: (1) / (2.95 + 4)."""
+    scan = Scan(0, np.array([3.0, np.inf]), 0.0, math.pi / 2, 0.0, 5.0, "laser")
+    fars = np.array([[1.0, -0.5, 2.0, 0.5], [1.5, -0.2, 1.8, 0.2]])  # the second inside the first
+    m = beam_metrics(fars, scan, Pose2D(0.0, 0.0, 0.0), 0.05, reach=4.0)
+    assert m["free_intrusion"] == pytest.approx(1.0 / 6.95)
+    assert m["beam_contradiction"] == 1.0 and m["hit_coverage"] == 0.0

@@ -156,7 +156,7 @@ def build_report(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .plots import draw_scene, draw_timeseries
+    from .plots import draw_scene, draw_timeseries, timeseries_panels
 
     if not bundle_paths:
         raise BundleError("no bundles given")
@@ -180,8 +180,10 @@ def build_report(
         total = sum(len(s) for s in scenes.values()) + len(by_log)
         done = 0
         for log_name, group in by_log.items():
-            fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
-            draw_timeseries(axes, group)
+            panels = len(timeseries_panels(group))
+            fig, axes = plt.subplots(panels, 1, figsize=(8, 2 * panels), sharex=True,
+                                     squeeze=False)
+            draw_timeseries(axes[:, 0], group)
             fig.suptitle(f"{log_name}: map quality over time", fontsize=10)
             figures.append((log_name, f"{log_name} — metrics over time", _png(fig)))
             plt.close(fig)

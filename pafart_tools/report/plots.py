@@ -13,14 +13,26 @@ from matplotlib.patches import Rectangle
 from ..bundle import Bundle
 from .scene import TrialScene
 
-__all__ = ["draw_scene", "draw_timeseries"]
+__all__ = ["draw_scene", "draw_timeseries", "timeseries_panels"]
 
+# (metrics, axis label): ground-truth panels first, then the ground-truth-free ones.
 TIMESERIES = [
-    ("false_occupied_area", "false occupied area (m²)"),
-    ("phantom_fars", "phantom FARs"),
-    (("preservation", "rejection"), "preservation / rejection"),
-    ("n_categories", "categories (FARs or cells)"),
+    (("false_occupied_area",), "false occupied area (m²)"),
+    (("phantom_fars",), "phantom FARs"),
+    (("preservation", "rejection"), "preservation (—) / rejection (--)"),
+    (("free_intrusion",), "free intrusion (next scan)"),
+    (("beam_contradiction", "hit_coverage"), "beam contradiction (—) /\nhit coverage (--)"),
+    (("n_categories",), "categories (FARs or cells)"),
 ]
+
+
+def timeseries_panels(bundles: Sequence[Bundle]) -> list[tuple[tuple[str, ...], str]]:
+    """The panels of TIMESERIES that some bundle has a value for: a log without ground truth
+    gets no empty ground-truth panels."""
+    def present(key: str) -> bool:
+        return any(math.isfinite(_num(row.get(key))) for b in bundles for row in b.timeseries)
+
+    return [(keys, label) for keys, label in TIMESERIES if any(present(k) for k in keys)]
 
 
 def _box(ax: Axes, rect, **style) -> None:
@@ -71,15 +83,16 @@ def draw_scene(ax: Axes, scene: TrialScene, bounds, gap: float, title: str = "")
 
 
 def draw_timeseries(axes: Sequence[Axes], bundles: Sequence[Bundle]) -> None:
-    """The metric curves of several bundles of one log, world changes marked."""
-    for ax, (key, label) in zip(axes, TIMESERIES, strict=True):
-        keys = key if isinstance(key, tuple) else (key,)
-        for bundle in bundles:
+    """The metric curves of several bundles of one log (one colour per bundle, one line style
+    per metric of a panel), world changes marked; ``axes`` one per ``timeseries_panels``."""
+    for ax, (keys, label) in zip(axes, timeseries_panels(bundles), strict=True):
+        for n, bundle in enumerate(bundles):
             t = np.array([row["t"] for row in bundle.timeseries], dtype=float)
             for k, style in zip(keys, ("-", "--"), strict=False):
                 y = np.array([_num(row.get(k)) for row in bundle.timeseries], dtype=float)
                 name = bundle.info.get("model", "?") + (f" {k}" if len(keys) > 1 else "")
-                ax.plot(t, y, style, lw=1.2, label=name)
+                finite = np.isfinite(y)
+                ax.plot(t[finite], y[finite], style, lw=1.2, color=f"C{n}", label=name)
         changes = [row["t"] for row in bundles[0].timeseries if row.get("event") ==
                    "world_change"] if bundles else []
         for t in changes:
