@@ -19,7 +19,8 @@ class Pose2D(NamedTuple):
 
 
 class Scan(NamedTuple):
-    """One planar range scan in its sensor frame; no-return beams are ``inf``."""
+    """One planar range scan in its sensor frame; no-return beams are ``inf``. Intensities
+    (one per beam, or None) and ``scan_time`` (s) travel with a real scan; nothing uses them."""
 
     stamp_ns: int
     ranges_m: np.ndarray
@@ -28,6 +29,8 @@ class Scan(NamedTuple):
     range_min: float
     range_max: float
     frame_id: str
+    intensities: np.ndarray | None = None
+    scan_time: float = 0.0
 
     @property
     def angles_rad(self) -> np.ndarray:
@@ -41,7 +44,9 @@ class Scan(NamedTuple):
             return self
         last = self.angle_min + self.angle_increment * (len(self.ranges_m) - 1)
         return self._replace(ranges_m=self.ranges_m[::-1], angle_min=last,
-                             angle_increment=-self.angle_increment)
+                             angle_increment=-self.angle_increment,
+                             intensities=None if self.intensities is None
+                             else self.intensities[::-1])
 
 
 class Step(NamedTuple):

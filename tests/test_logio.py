@@ -87,6 +87,15 @@ def test_hand_codecs_equal_rosbags_serialisation() -> None:
     assert decoded.ranges.tolist() == [0.5, math.inf, 1.25]
     assert bytes(ts.serialize_cdr(decoded, "sensor_msgs/msg/LaserScan")) == \
         codecs.encode_laser_scan(scan)
+    real = scan._replace(frame_id="base_scan", intensities=np.array([3.0, 0.0, 7.5]),
+                         scan_time=0.025)
+    raw = codecs.encode_laser_scan(real)
+    decoded = ts.deserialize_cdr(raw, "sensor_msgs/msg/LaserScan")
+    assert decoded.intensities.tolist() == [3.0, 0.0, 7.5]
+    assert bytes(ts.serialize_cdr(decoded, "sensor_msgs/msg/LaserScan")) == raw
+    back = codecs.decode_laser_scan(raw)
+    assert back.frame_id == "base_scan" and back.intensities.tolist() == [3.0, 0.0, 7.5]
+    assert math.isclose(back.scan_time, 0.025, rel_tol=1e-6)
     for frame in ("odom", "o", "odom_frame_long"):
         pose = Pose2D(1.0, -2.0, 0.7)
         raw = codecs.encode_odometry(7, pose, frame_id=frame)

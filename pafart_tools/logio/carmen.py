@@ -392,7 +392,7 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
             "laser": {"mount": [offset, 0.0, 0.0], "max_range": max_range, "frame_id": "laser"},
             "carmen_params": summary.params}
     with LogWriter(output, meta, laser_mount=front) as log:
-        log.write_static_tf(placed[0][0].stamp_ns)
+        log.write_static_tf(placed[0][0].stamp_ns, map_to_odom=True)
         run: list[tuple[CarmenScan, Pose2D]] = []
         for k, item in enumerate([*placed, None]):
             if item is not None and (not run or _shape(run[0][0]) == _shape(item[0])):

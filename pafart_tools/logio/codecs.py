@@ -79,16 +79,18 @@ def _header(stamp_ns: int, frame_id: str) -> bytes:
 # ---- sensor_msgs/msg/LaserScan --------------------------------------------------------------
 
 
-def encode_laser_scan(scan: Scan, scan_time: float = 0.0) -> bytes:
+def encode_laser_scan(scan: Scan) -> bytes:
     n = len(scan.ranges_m)
     angle_max = scan.angle_min + scan.angle_increment * max(n - 1, 0)
+    intensities = np.zeros(0) if scan.intensities is None else scan.intensities
     return b"".join((
         _HEADER,
         _header(scan.stamp_ns, scan.frame_id),
-        _SCAN_FIELDS.pack(scan.angle_min, angle_max, scan.angle_increment, 0.0, scan_time,
-                          scan.range_min, scan.range_max, n),
+        _SCAN_FIELDS.pack(scan.angle_min, angle_max, scan.angle_increment, 0.0,
+                          scan.scan_time, scan.range_min, scan.range_max, n),
         np.asarray(scan.ranges_m, dtype="<f4").tobytes(),
-        b"\x00\x00\x00\x00",  # no intensities
+        struct.pack("<I", len(intensities)),
+        np.asarray(intensities, dtype="<f4").tobytes(),
     ))
 
 
@@ -98,11 +100,16 @@ def decode_laser_scan(data: bytes | memoryview) -> Scan:
     frame = bytes(buf[12 : 12 + length - 1]).decode()
     off = 12 + length
     off += -off % 4
-    angle_min, _, increment, _, _, range_min, range_max, n = struct.unpack_from("<7fI", buf, off)
+    angle_min, _, increment, _, scan_time, range_min, range_max, n = struct.unpack_from(
+        "<7fI", buf, off)
     off += 32
     ranges = np.frombuffer(buf, dtype="<f4", count=n, offset=off).astype(np.float64)
+    off += 4 * n
+    (m,) = struct.unpack_from("<I", buf, off)
+    intensities = np.frombuffer(buf, dtype="<f4", count=m, offset=off + 4).astype(np.float64) \
+        if m else None
     return Scan(sec * 1_000_000_000 + nsec, ranges, float(angle_min), float(increment),
-                float(range_min), float(range_max), frame)
+                float(range_min), float(range_max), frame, intensities, float(scan_time))
 
 
 def encode_laser_scans(template: Scan, stamps_ns: np.ndarray, ranges: np.ndarray) -> list[bytes]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 FORMAT_VERSION = 1
 METADATA_NAME = "pafart"
 
@@ -28,6 +30,17 @@ TOPIC_TYPES = {
     PLAN: "nav_msgs/msg/Path",
     PARTITION: "visualization_msgs/msg/MarkerArray",
 }
+
+
+
+class Frames(NamedTuple):
+    """The tf frame names of a log: the simulator's are these; an import keeps the bag's."""
+
+    map: str = "map"
+    odom: str = "odom"
+    base: str = "base_link"
+    laser: str = "laser"
+
 
 # Obstacle markers: ns = obstacle id (the string the scenario names), id = 0, height 0.5 m,
 # text = JSON {"id", "rect"} with the exact rectangle (CUBE centre and scale round it).

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import ConfigError, LogError
 from ..types import Pose2D, Scan, Step
+from .contract import Frames
 from .writer import LogWriter
 
 __all__ = ["RosbagSummary", "import_rosbag", "read_ros1_chunks"]
@@ -213,6 +214,8 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
     odom: dict[str, list] = {}
     tf: list[tuple[int, float, float, float]] = []
     mount: dict[str, Pose2D] = {}
+    odom_frames: dict[str, tuple[str, str]] = {}  # topic -> (frame, child frame)
+    tf_frames: tuple[str, str] | None = None
     for count, (topic, kind, stamp, msg) in enumerate(_messages(path, summary)):
         if progress is not None and count % 500 == 0 and summary.messages:
             progress(0.5 * count / summary.messages)
@@ -225,6 +228,8 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
             p = msg.pose.pose
             odom.setdefault(topic, []).append((_stamp(msg.header) or stamp, p.position.x,
                                                p.position.y, _yaw(p.orientation)))
+            odom_frames.setdefault(topic, (msg.header.frame_id.lstrip("/") or "odom",
+                                           msg.child_frame_id.lstrip("/") or "base_link"))
         elif kind == "tf2_msgs/msg/TFMessage":
             for t in msg.transforms:
                 parent = t.header.frame_id.lstrip("/")
@@ -233,13 +238,14 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
                 pose = Pose2D(tr.translation.x, tr.translation.y, _yaw(tr.rotation))
                 if parent == "odom" and child in _BASES:
                     tf.append((_stamp(t.header) or stamp, *pose))
+                    tf_frames = tf_frames or (parent, child)
                 elif parent in _BASES:
                     mount[child] = pose
     if not scans:
         topics = ", ".join(f"{t} ({k})" for t, k in summary.topics.items()) or "none"
         wanted = f"on {scan_topic}" if scan_topic else "on any topic"
         raise LogError(f"{path}: no sensor_msgs/LaserScan {wanted}; topics: {topics}")
-    frame = scans[0][1].header.frame_id.lstrip("/")
+    frame = scans[0][1].header.frame_id.lstrip("/") or "laser"
     laser_mount = mount.get(frame, Pose2D(0.0, 0.0, 0.0))
     if odom:
         if len(odom) > 1 and odom_topic is None:
@@ -247,12 +253,15 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
                               "with --odom-topic")
         name, rows = next(iter(odom.items()))
         summary.pose_source = f"odometry {name}"
+        odom_frame, base_frame = odom_frames[name]
     elif tf:
         rows = tf
-        summary.pose_source = "tf odom→base_link"
+        summary.pose_source = f"tf {tf_frames[0]}→{tf_frames[1]}"
+        odom_frame, base_frame = tf_frames
     elif static_pose is not None:
         rows = [(0, *static_pose)]
         summary.pose_source = "static pose"
+        odom_frame, base_frame = "odom", "base_link"
     else:
         hint = f" (no Odometry on {odom_topic})" if odom_topic else ""
         raise ConfigError(f"{path}: no odometry and no odom→base_link TF{hint}: for a sensor "
@@ -266,8 +275,11 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
         robot = _interp(times, poses, stamp)
         ranges = np.asarray(msg.ranges, dtype=np.float64)
         ranges = np.where(np.isnan(ranges) | (ranges > msg.range_max), np.inf, ranges)
+        intensities = np.asarray(msg.intensities, dtype=np.float64)
         scan = Scan(stamp, ranges, float(msg.angle_min), float(msg.angle_increment),
-                    float(msg.range_min), float(msg.range_max), "laser")
+                    float(msg.range_min), float(msg.range_max), frame,
+                    intensities if len(intensities) == len(ranges) else None,
+                    float(msg.scan_time))
         c, s = math.cos(robot.theta), math.sin(robot.theta)
         lx = robot.x + c * laser_mount.x - s * laser_mount.y
         ly = robot.y + s * laser_mount.x + c * laser_mount.y
@@ -284,9 +296,11 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
             "world_bounds": [float(lo[0] - margin), float(lo[1] - margin),
                              float(hi[0] + margin), float(hi[1] + margin)],
             "laser": {"mount": list(laser_mount), "frame_id": frame,
-                      "max_range": placed[0][0].range_max}}
-    with LogWriter(output, meta, laser_mount=laser_mount) as log:
-        log.write_static_tf(placed[0][0].stamp_ns)
+                      "max_range": placed[0][0].range_max},
+            "frames": {"map": "map", "odom": odom_frame, "base": base_frame, "laser": frame}}
+    frames = Frames("map", odom_frame, base_frame, frame)
+    with LogWriter(output, meta, laser_mount=laser_mount, frames=frames) as log:
+        log.write_static_tf(placed[0][0].stamp_ns, map_to_odom=True)
         for k, (scan, robot) in enumerate(placed):
             log.write_step(Step(scan.stamp_ns, scan, None, robot, None))
             if progress is not None and k % 500 == 0:

@@ -37,8 +37,9 @@ class LogWriter:
     """
 
     def __init__(self, path: str | Path, metadata: dict[str, Any], *, overwrite: bool = True,
-                 laser_mount: Pose2D = _NO_OFFSET) -> None:
+                 laser_mount: Pose2D = _NO_OFFSET, frames: c.Frames = c.Frames()) -> None:  # noqa: B008
         self.path = Path(path)
+        self.frames = frames
         self._metadata = metadata
         self._overwrite = overwrite
         self._mount = laser_mount
@@ -127,9 +128,14 @@ class LogWriter:
             self._register(topic, typename)
         self.write(topic, stamp_ns, data)
 
-    def write_static_tf(self, stamp_ns: int = 0) -> None:
-        self.write(c.TF_STATIC, stamp_ns, codecs.encode_tf(stamp_ns,
-                                                           [("base_link", "laser", self._mount)]))
+    def write_static_tf(self, stamp_ns: int = 0, map_to_odom: bool = False) -> None:
+        """The laser mount; with ``map_to_odom`` also an identity map → odom, for logs whose
+        poses are their map's frame (imports: a learned map drawn in ``map`` lines up)."""
+        f = self.frames
+        transforms = [(f.base, f.laser, self._mount)]
+        if map_to_odom:
+            transforms.insert(0, (f.map, f.odom, _NO_OFFSET))
+        self.write(c.TF_STATIC, stamp_ns, codecs.encode_tf(stamp_ns, transforms))
 
     def write_step(self, step: Step) -> None:
         """Laser, IR, odometry, tf and ground-truth pose, all at the step's stamp."""
@@ -139,13 +145,14 @@ class LogWriter:
         if step.ir is not None:
             self.write(c.IR, t, codecs.encode_laser_scan(step.ir))
         if step.odom is not None:
-            self.write(c.ODOM, t, codecs.encode_odometry(t, step.odom))
-            transforms = [("odom", "base_link", step.odom)]
+            f = self.frames
+            self.write(c.ODOM, t, codecs.encode_odometry(t, step.odom, f.odom, f.base))
+            transforms = [(f.odom, f.base, step.odom)]
             if step.truth is not None:
-                transforms.insert(0, ("map", "odom", _map_to_odom(step.truth, step.odom)))
+                transforms.insert(0, (f.map, f.odom, _map_to_odom(step.truth, step.odom)))
             self.write(c.TF, t, codecs.encode_tf(t, transforms))
         if step.truth is not None:
-            self.write(c.TRUTH_POSE, t, codecs.encode_pose_stamped(t, step.truth))
+            self.write(c.TRUTH_POSE, t, codecs.encode_pose_stamped(t, step.truth, self.frames.map))
 
     def write_batch(self, batch: StepBatch) -> None:
         """``write_step`` for every step of a batch, encoding in bulk."""
