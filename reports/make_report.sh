@@ -2,7 +2,8 @@
 # Rebuild a committed reference report:
 #   bash reports/make_report.sh paper       the four paper scenarios (waypoint routes), each
 #                                           replayed with pafartna, fartna and grid
-#   bash reports/make_report.sh real        the Intel Research Lab log and the people bag
+#   bash reports/make_report.sh real        the Intel Research Lab log and the people bag, and
+#                                           the max_far_size sweep on them
 #   bash reports/make_report.sh navigation  the four paper experiments in goal mode, each
 #                                           recorded with the online pafartna and fartna
 set -euo pipefail
@@ -32,7 +33,8 @@ case "$which" in
       datasets/real/leg-tracker-stationary-people-bag/demo_stationary_simple_environment.bag \
       -o "$work/people-bag.mcap" --static-pose 0,0,0 > /dev/null
     replay intel-lab pafartna fartna grid
-    replay people-bag pafartna fartna grid ;;
+    replay people-bag pafartna fartna grid
+    python reports/sweep_far_size.py > /dev/null ;;  # far_size_sweep.{csv,md,png}
   navigation)
     extra=(--plan-eval)
     for s in exp1-sim-central-changes exp2-object-removed exp3-five-trials exp4-path-opened; do
