@@ -42,9 +42,8 @@ METRIC_COLUMNS = ["n_categories", "false_occupied_area", "false_occupied_area_ra
 TIMESERIES_COLUMNS = ["t", "trial", "event", *METRIC_COLUMNS, "scans", "points"]
 NAVIGATION_COLUMNS = ["real_aims", "predictive_aims", "splits", "merges"]
 TRIAL_COLUMNS = ["trial", "t_start", "t_end", "elapsed_time", "path_length", "optimal_length",
-                 "ratio",
-                 "stuck_count", "success", *NAVIGATION_COLUMNS, "plan_length", "plan_success",
-                 "plan_collision_free", *METRIC_COLUMNS]
+                 "ratio", "stuck_count", "success", "reason", *NAVIGATION_COLUMNS,
+                 "plan_length", "plan_success", "plan_collision_free", *METRIC_COLUMNS]
 
 
 @dataclass
@@ -206,7 +205,8 @@ class _Run:
             elif record.kind == "trial_end":
                 row_of_trial = self.trials.setdefault(self.trial, {"trial": self.trial})
                 row_of_trial.update({k: record.data.get(k) for k in (
-                    "t_end", "path_length", "stuck_count", "success", *NAVIGATION_COLUMNS)})
+                    "t_end", "path_length", "stuck_count", "success", "reason",
+                    *NAVIGATION_COLUMNS)})
                 if row_of_trial.get("t_end") is not None:
                     row_of_trial["elapsed_time"] = row_of_trial["t_end"] - row_of_trial["t_start"]
                 optimal = row_of_trial.get("optimal_length")

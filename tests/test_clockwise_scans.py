@@ -144,3 +144,22 @@ def test_a_clockwise_bag_prunes_the_removed_object(tmp_path: Path) -> None:
         removals[clockwise] = s["pruned"] + s["shrunk"] + s["split"]
     assert removals[False] > 10
     assert removals[True] == removals[False]
+
+
+def test_a_simulated_clockwise_laser_maps_like_a_counter_clockwise_one(tmp_path: Path) -> None:
+    """The simulator's own laser may be clockwise (`sensors.laser.clockwise`): without range
+    noise its scans are the same beams reversed, and replay gives the same map and removals."""
+    from pafart_tools.scenarios import builtin_scenarios
+    from pafart_tools.sim.scenario import parse_scenario
+
+    text = builtin_scenarios()["smoke"].read_text().replace("noise_std = 0.005", "noise_std = 0.0")
+    summaries = []
+    for clockwise in (False, True):
+        sc = parse_scenario(text.replace("[sensors.laser]", f"[sensors.laser]\nclockwise = "
+                                         f"{str(clockwise).lower()}"), "smoke")
+        assert (sc.laser.angle_increment < 0) == clockwise
+        log = tmp_path / f"{clockwise}.mcap"
+        record(sc, log)
+        summaries.append(replay(log, tmp_path / f"b{clockwise}", every=5.0).summary)
+    keys = ("n_categories", "pruned", "shrunk", "split", "false_occupied_area", "rejection")
+    assert {k: summaries[1][k] for k in keys} == pytest.approx({k: summaries[0][k] for k in keys})

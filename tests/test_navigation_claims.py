@@ -63,6 +63,19 @@ def test_pafartna_takes_the_opened_way_and_fartna_does_not(runs, name: str) -> N
     assert fa[k]["path_length"] > 1.05 * pa[k]["path_length"]
 
 
+def test_fartna_is_blocked_in_a_closed_chain_of_fars_from_trial_2(runs) -> None:
+    """Experiment 3 (the paper): "if only FARTNA were used, the motion planning process would
+    have become permanently blocked inside a closed chain of FARs as early as in Trial 2". Trial
+    2 closes the way trial 1 took and removes the gate (mapped in trial 1) of another."""
+    pa, _ = runs["exp3-five-trials-goal", "pafartna"]
+    fa, _ = runs["exp3-five-trials-goal", "fartna"]
+    assert all(t["success"] for t in pa)
+    assert fa[0]["success"] and fa[0]["path_length"] == pa[0]["path_length"]
+    assert not any(t["success"] for t in fa[1:])
+    assert {t["reason"] for t in fa[1:]} <= {"no predictive arrival", "nothing to split",
+                                             "no action"}  # the model blocks, not the clock
+
+
 @pytest.mark.parametrize("name", sorted(OPENED))
 def test_cells_merge_where_fars_were_removed(runs, name: str) -> None:
     pa, pa_merges = runs[name, "pafartna"]

@@ -49,7 +49,7 @@ def comparison_table(bundles: Sequence[Bundle]) -> tuple[list[str], list[dict], 
     return columns, rows, best
 
 
-TRIAL_TABLE_COLUMNS = ["trial", "success", "path_length", "optimal_length", "ratio",
+TRIAL_TABLE_COLUMNS = ["trial", "success", "reason", "path_length", "optimal_length", "ratio",
                        "elapsed_time", "real_aims", "predictive_aims", "stuck_count", "splits",
                        "merges", "plan_length", "plan_collision_free"]
 

@@ -74,14 +74,16 @@ class LaserSpec:
     max_range: float = 2.0
     noise_std: float = 0.0
     mount: tuple[float, float, float] = (0.0, 0.0, 0.0)  # x, y (m), yaw (rad)
+    clockwise: bool = False  # beams in decreasing angle, as many real lidars publish them
 
     @property
     def angle_min(self) -> float:
-        return -self.aperture / 2
+        return self.aperture / 2 if self.clockwise else -self.aperture / 2
 
     @property
     def angle_increment(self) -> float:
-        return self.aperture / (self.beams - 1) if self.beams > 1 else 0.0
+        step = self.aperture / (self.beams - 1) if self.beams > 1 else 0.0
+        return -step if self.clockwise else step
 
 
 @dataclass(frozen=True)
@@ -343,12 +345,16 @@ def _navigation(check: _Checker, raw: Any) -> NavigationSpec:
 def _sensors(check: _Checker, raw: Any) -> tuple[LaserSpec, IrSpec]:
     check.table(raw, "sensors", {"laser", "ir"})
     lr = check.table(raw.get("laser", {}), "sensors.laser",
-                     {"aperture", "beams", "max_range", "noise_std", "mount"})
+                     {"aperture", "beams", "max_range", "noise_std", "mount", "clockwise"})
     aperture = check.number(lr.get("aperture", 30.0), "sensors.laser.aperture", positive=True)
     if aperture > 360:
         raise check.fail("sensors.laser.aperture", f"must be <= 360 degrees, got {aperture}")
     beams = int(check.number(lr.get("beams", 31), "sensors.laser.beams", integer=True, low=1))
     mount = check.numbers(lr.get("mount", [0.0, 0.0, 0.0]), "sensors.laser.mount", 3)
+    clockwise = lr.get("clockwise", False)
+    if not isinstance(clockwise, bool):
+        raise check.fail("sensors.laser.clockwise",
+                         f"must be true or false, got {_show(clockwise)}")
     laser = LaserSpec(
         aperture=math.radians(aperture), beams=beams,
         max_range=float(check.number(lr.get("max_range", 2.0), "sensors.laser.max_range",
@@ -356,6 +362,7 @@ def _sensors(check: _Checker, raw: Any) -> tuple[LaserSpec, IrSpec]:
         noise_std=float(check.number(lr.get("noise_std", 0.0), "sensors.laser.noise_std",
                                      low=0.0)),
         mount=(mount[0], mount[1], math.radians(mount[2])),
+        clockwise=clockwise,
     )
     ir_raw = check.table(raw.get("ir", {}), "sensors.ir", {"count", "max_range", "noise_std"})
     ir = IrSpec(
