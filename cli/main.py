@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import signal
 import sys
+from importlib import import_module
 
 import click
 
@@ -21,15 +23,56 @@ def _say_compiling_once() -> None:
     kernel_cache.on_compile(say)
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised where the process is, so that every writer's cleanup runs."""
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated
+
+
+# name -> (module of cli, attribute): imported when the command runs or is listed, so that
+# `pafart --help` and a Ctrl-C during start-up stay cheap and clean.
+_COMMANDS = {
+    "record": ("record", "record_command"),
+    "import": ("importing", "import_group"),
+    "info": ("record", "info_command"),
+    "replay": ("replay", "replay_command"),
+    "report": ("report", "report_command"),
+    "compare": ("report", "compare_command"),
+    "demo": ("report", "demo_command"),
+}
+
+
 class _Group(click.Group):
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(_COMMANDS)
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in _COMMANDS:
+            return None
+        module, attribute = _COMMANDS[name]
+        return getattr(import_module(f"{__package__}.{module}"), attribute)
+
     def invoke(self, ctx: click.Context) -> object:
         if ctx.protected_args or ctx.args:  # a command will run (not just --help)
             _say_compiling_once()
         try:
             return super().invoke(ctx)
         except PafartError as exc:
-            click.echo(f"pafart: error: {exc}", err=True)
-            sys.exit(2)
+            _fail(f"error: {exc}", 2)
+        except OSError as exc:  # the system refused: disk full, permissions, a vanished file
+            where = f"{exc.filename}: " if exc.filename else ""
+            _fail(f"error: {where}{exc.strerror or exc}", 2)
+        except KeyboardInterrupt:
+            _fail("interrupted; nothing half-written was left", 130)
+        except Terminated:
+            _fail("terminated (SIGTERM); nothing half-written was left", 143)
+
+
+def _fail(message: str, status: int) -> None:
+    click.echo(f"pafart: {message}", err=True)
+    sys.exit(status)
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
@@ -48,19 +91,11 @@ def cli() -> None:
     """
 
 
-def _register() -> None:
-    from .importing import import_group
-    from .record import info_command, record_command
-    from .replay import replay_command
-    from .report import compare_command, demo_command, report_command
-
-    for command in (record_command, import_group, info_command, replay_command,
-                    report_command, compare_command, demo_command):
-        cli.add_command(command)
-
-
-_register()
-
-
 def main() -> None:
-    cli()
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        cli()
+    except KeyboardInterrupt:  # before a command started (click's own parsing)
+        _fail("interrupted", 130)
+    except Terminated:
+        _fail("terminated (SIGTERM)", 143)

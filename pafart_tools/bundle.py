@@ -11,6 +11,7 @@ A bundle is built under a temporary name beside its target and renamed into plac
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import json
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .atomic import temp_dir
+from .atomic import exchange, temp_dir, writer_lock
 from .errors import PafartError
 
 __all__ = [
@@ -67,12 +68,22 @@ class BundleBuilder:
         parent = self.target.parent if str(self.target.parent) else Path(".")
         if self.target.exists() and not self.target.is_dir():
             raise BundleError(f"{self.target}: exists and is not a bundle directory")
+        if self.target.is_dir() and any(self.target.iterdir()) \
+                and not (self.target / "info.json").is_file():
+            raise BundleError(f"{self.target}: is a directory that holds no bundle; refusing "
+                              "to replace it (give a new or a bundle's directory)")
+        self._lock = contextlib.ExitStack()
         try:
             parent.mkdir(parents=True, exist_ok=True)
+            self._lock.enter_context(writer_lock(self.target))
             self.tmp = temp_dir(self.target)
         except OSError as exc:
+            self._lock.close()
             raise BundleError(f"{self.target}: cannot write here: {exc.strerror or exc}") \
                 from None
+        except BaseException:
+            self._lock.close()
+            raise
 
     def file(self, name: str) -> Path:
         return self.tmp / name
@@ -88,18 +99,25 @@ class BundleBuilder:
                 writer.writerow({k: _cell(row.get(k)) for k in columns})
 
     def commit(self) -> Path:
-        if self.target.exists():
-            old = self.target.with_name(f".{self.target.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            self.target.rename(old)
-            self.tmp.rename(self.target)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            self.tmp.rename(self.target)
+        """Put the bundle in place: swapped with an existing one in one step where Linux can
+        (the old one then lies under the temporary name and is removed)."""
+        try:
+            if not self.target.exists():
+                self.tmp.rename(self.target)
+            elif exchange(self.tmp, self.target):
+                shutil.rmtree(self.tmp, ignore_errors=True)
+            else:
+                old = self.tmp.with_name(self.tmp.name + "-old.partial")
+                self.target.rename(old)
+                self.tmp.rename(self.target)
+                shutil.rmtree(old, ignore_errors=True)
+        finally:
+            self._lock.close()
         return self.target
 
     def abort(self) -> None:
         shutil.rmtree(self.tmp, ignore_errors=True)
+        self._lock.close()
 
 
 def file_sha256(path: Path) -> str:

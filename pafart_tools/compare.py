@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .bundle import Bundle, BundleError, read_bundle
 from .errors import ConfigError
+from .inputs import regular_file
 
 __all__ = ["Comparison", "Rule", "compare_bundles", "find_bundles", "load_rules"]
 
@@ -70,7 +71,8 @@ def load_rules(path: str | Path | None = None) -> dict[str, Rule]:
         return _default_rules()
     path = Path(path)
     try:
-        return _parse_rules(tomllib.loads(path.read_text()), str(path))
+        return _parse_rules(tomllib.loads(regular_file(path, ConfigError).read_text()),
+                            str(path))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "LogError", "MapError", "PafartError", "ScenarioError"]
+__all__ = ["ConfigError", "LogError", "MapError", "OutputError", "PafartError", "ScenarioError"]
 
 
 class PafartError(Exception):
@@ -23,3 +23,7 @@ class LogError(PafartError):
 
 class MapError(PafartError):
     """A map operation was asked something impossible."""
+
+
+class OutputError(PafartError):
+    """An output cannot be written where asked (a directory, a concurrent writer, ...)."""

@@ -40,6 +40,25 @@ __all__ = ["MODELS", "LearnerParams", "MapEvent", "MapLearner", "parse_settings"
 MODELS = ("pafartna", "fartna", "grid")
 
 
+# name -> (lowest, highest, the range as the error states it); "(" / ")" exclude the bound.
+PARAMETER_RANGES: dict[str, tuple[float, float, str]] = {
+    "max_far_size": (0.0, 100.0, "(0, 100] m"),
+    "rho": (-math.inf, 1.0, "[0, 1], or < 0 to derive it from max_far_size"),
+    "alpha": (0.0, 1e3, "(0, 1000]"),
+    "margin": (0.0, 100.0, "[0, 100] m"),
+    "min_range": (0.0, 100.0, "[0, 100] m"),
+    "filter_distance": (0.0, 10.0, "(0, 10] m"),
+    "removal_margin": (0.0, 10.0, "[0, 10] m"),
+    "min_cut": (0.0, 10.0, "[0, 10] m"),
+    "sector_deg": (0.0, 180.0, "(0, 180] degrees"),
+    "perceptual_range": (0.0, 1000.0, "(0, 1000] m"),
+    "grid_resolution": (0.005, 100.0, "[0.005, 100] m"),
+    **{name: (0.0, 1.0, "(0, 1)") for name in ("grid_hit", "grid_miss", "grid_clamp_min",
+                                                "grid_clamp_max", "grid_threshold")},
+}
+GRID_MAX_CELLS = 200_000_000  # 0.8 GB of float32 log-odds
+
+
 @dataclass(frozen=True)
 class LearnerParams:
     """Every learner parameter; ``pafart replay --set name=value`` sets any of them."""
@@ -68,21 +87,11 @@ class LearnerParams:
     grid_clear_no_return: bool = False
 
     def __post_init__(self) -> None:
-        checks = {
-            "max_far_size": self.max_far_size > 0, "alpha": self.alpha > 0,
-            "margin": self.margin >= 0, "min_range": self.min_range >= 0,
-            "filter_distance": self.filter_distance > 0, "removal_margin": self.removal_margin >= 0,
-            "min_cut": self.min_cut >= 0, "sector_deg": 0 < self.sector_deg <= 180,
-            "perceptual_range": self.perceptual_range > 0,
-            "grid_resolution": self.grid_resolution > 0,
-            "rho": self.rho < 0 or 0 <= self.rho <= 1,
-        }
-        for name in ("grid_hit", "grid_miss", "grid_clamp_min", "grid_clamp_max",
-                     "grid_threshold"):
-            checks[name] = 0 < getattr(self, name) < 1
-        for name, ok in checks.items():
-            if not ok:
-                raise ConfigError(f"parameter {name} = {getattr(self, name)!r} is out of range")
+        for name, (lo, hi, text) in PARAMETER_RANGES.items():
+            value = getattr(self, name)
+            if not (math.isfinite(value) and lo <= value <= hi) or \
+                    (text.startswith("(") and value == lo) or (text.endswith(")") and value == hi):
+                raise ConfigError(f"parameter {name} = {value!r} is out of range: {text}")
 
     @property
     def perception(self) -> PerceptionParams:
@@ -304,6 +313,10 @@ class _Grid:
         self.x0, self.y0 = x0 - p.margin, y0 - p.margin
         self.nx = math.ceil((x1 - x0 + 2 * p.margin) / self.res)
         self.ny = math.ceil((y1 - y0 + 2 * p.margin) / self.res)
+        if self.nx * self.ny > GRID_MAX_CELLS:
+            raise ConfigError(f"a grid of {self.nx} x {self.ny} cells of {self.res:g} m over this "
+                              f"world is more than {GRID_MAX_CELLS:.0e} cells; raise "
+                              "grid_resolution")
         self.logodds = np.zeros((self.nx, self.ny), dtype=np.float32)
         self.touched = np.zeros((self.nx, self.ny), dtype=np.int64)
         self.scan_id = 0

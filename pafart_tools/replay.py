@@ -107,8 +107,10 @@ def replay(
         raise ConfigError(f"unknown model {model!r}; choose one of {', '.join(MODELS)}")
     if pose not in ("odom", "truth"):
         raise ConfigError(f"--pose must be odom or truth, got {pose!r}")
-    if not every > 0:
-        raise ConfigError(f"--every must be > 0 seconds, got {every}")
+    if not 0.001 <= every <= 1e6:  # NaN too
+        raise ConfigError(f"--every must lie in [0.001, 1e6] seconds of log time, got {every}")
+    if gap is not None and not 0 <= gap <= 100:
+        raise ConfigError(f"gap must lie in [0, 100] m, got {gap}")
     params = params or LearnerParams()
     log_path = Path(log_path)
     with open_log(log_path) as log:

@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import LogError
+from ..inputs import regular_file
 from ..types import Pose2D, Scan, StepBatch
 from .writer import LogWriter
 
@@ -226,6 +227,7 @@ def _parse_line(words: list[str], max_range: float, summary: CarmenSummary):
 
 def _read_lines(path: Path) -> list[str]:
     try:
+        regular_file(path, LogError)
         with open(path, "rb") as f:
             raw = f.read()
         if raw[:2] == b"\x1f\x8b":

@@ -21,10 +21,12 @@ from typing import Any
 import numpy as np
 
 from ..errors import LogError
+from ..inputs import regular_file
 from ..types import Event, Partition, Plan, Scan, Step, WorldUpdate
 from . import codecs
 from . import contract as c
 from .chunks import chunks_in_order, iter_chunk_messages
+from .validate import check_event, check_metadata
 
 __all__ = ["LogReader", "TopicInfo", "open_log"]
 
@@ -66,6 +68,7 @@ class LogReader:
         from mcap.reader import make_reader
 
         try:
+            regular_file(self.path, LogError)
             self._file = open(self.path, "rb")  # noqa: SIM115 - closed in close()
         except OSError as exc:
             raise LogError(f"{self.path}: cannot open: {exc.strerror or exc}") from None
@@ -86,7 +89,11 @@ class LogReader:
             self.close()
             raise LogError(f"{self.path}: log format version {version!r} is not known to this "
                            f"tool (it reads version {c.FORMAT_VERSION}); upgrade pafart-tools")
-        self.metadata = {k: _decode(v) for k, v in raw.items()}
+        try:
+            self.metadata = check_metadata({k: _decode(v) for k, v in raw.items()}, self.path)
+        except LogError:
+            self.close()
+            raise
         return self
 
     def close(self) -> None:
@@ -162,7 +169,7 @@ class LogReader:
                     corners = codecs.decode_triangle_points(data)[:, :2].reshape(-1, 8, 2)
                     yield Partition(t, np.concatenate([corners[:, 0], corners[:, 3]], axis=1))
                 else:
-                    yield _event(t, data)
+                    yield _event(t, data, self.path)
         except LogError:
             raise
         except Exception as exc:
@@ -226,10 +233,12 @@ def _marker_rect(marker: Any) -> tuple[float, float, float, float]:
         return cx - hx, cy - hy, cx + hx, cy + hy
 
 
-def _event(stamp: int, data: bytes) -> Event:
+def _event(stamp: int, data: bytes, path: Path) -> Event:
     text = codecs.typestore().deserialize_cdr(data, c.TOPIC_TYPES[c.EVENTS]).data
     payload = json.loads(text)
-    return Event(stamp, payload.pop("kind", "unknown"), payload)
+    kind = payload.pop("kind", "unknown") if isinstance(payload, dict) else None
+    check_event(kind, payload, stamp, path)
+    return Event(stamp, kind, payload)
 
 
 def _decode(value: str) -> Any:

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, LogError
+from ..inputs import regular_file
 from ..types import Pose2D, Scan, Step
 from .contract import Frames
 from .writer import LogWriter
@@ -209,6 +210,7 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
     path = Path(path)
     if not path.exists():
         raise LogError(f"{path}: no such file or directory")
+    regular_file(path, LogError, directory_ok=True)  # a ROS 2 bag is a folder
     summary = RosbagSummary()
     scans: list[tuple[int, object]] = []
     odom: dict[str, list] = {}

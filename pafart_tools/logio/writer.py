@@ -9,6 +9,7 @@ succeeds; an exception inside the ``with`` block leaves nothing behind.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
-from ..atomic import temp_file
+from ..atomic import is_special, temp_file
 from ..errors import LogError
 from ..types import Event, Partition, Plan, Pose2D, Step, StepBatch, WorldUpdate
 from . import codecs
@@ -56,13 +57,18 @@ class LogWriter:
 
         if self._writer is not None:
             raise LogError(f"{self.path}: writer is already open")
+        if self.path.is_dir():
+            raise LogError(f"{self.path}: is a directory; give a file name for the log")
         if self.path.exists() and not self._overwrite:
             raise LogError(f"{self.path}: exists; choose another output or allow overwriting")
         try:
-            fd, self._tmp = temp_file(self.path)
+            if is_special(self.path):  # /dev/null, a FIFO: written through, never replaced
+                self._file, self._tmp = open(self.path, "wb"), None  # noqa: SIM115 - closed in close()
+            else:
+                fd, self._tmp = temp_file(self.path)
+                self._file = os.fdopen(fd, "wb")
         except OSError as exc:
             raise LogError(f"{self.path}: cannot write here: {exc.strerror or exc}") from None
-        self._file = os.fdopen(fd, "wb")
         self._writer = Writer(self._file, compression=CompressionType.LZ4)
         self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")
         meta = {"format_version": str(c.FORMAT_VERSION), "tool_version": __version__}
@@ -78,7 +84,8 @@ class LogWriter:
         try:
             self._writer.finish()
             self._file.close()
-            os.replace(self._tmp, self.path)
+            if self._tmp is not None:
+                os.replace(self._tmp, self.path)
         except OSError as exc:
             self.abort()
             raise LogError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
@@ -87,7 +94,8 @@ class LogWriter:
     def abort(self) -> None:
         """Drop the partial file."""
         if self._file is not None and not self._file.closed:
-            self._file.close()
+            with contextlib.suppress(OSError):  # a disk that failed a write may fail the flush
+                self._file.close()
         if self._tmp is not None and self._tmp.exists():
             self._tmp.unlink()
         self._writer = None

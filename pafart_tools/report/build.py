@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..atomic import temp_dir, temp_file
+from ..atomic import is_special, temp_dir, temp_file
 from ..bundle import Bundle, BundleError, read_bundle
 from ..compare import load_rules
 from ..errors import ConfigError
@@ -122,6 +122,10 @@ def _or_nan(value):
 
 
 def _atomic_write(path: Path, text: str) -> None:
+    if is_special(path):  # /dev/stdout, a FIFO: written through, never replaced
+        with open(path, "w") as f:
+            f.write(text)
+        return
     fd, tmp = temp_file(path)
     try:
         with os.fdopen(fd, "w") as f:
@@ -163,8 +167,11 @@ def build_report(
     for table in (save_table_to, save_trials_to):
         if table is not None:
             _table_suffix(Path(table))  # refused before anything is drawn
-    bundles = [read_bundle(p) for p in bundle_paths]
     output = Path(output)
+    if is_special(output) or output.is_dir():
+        raise ConfigError(f"{output}: the report is an HTML file with a figures folder beside "
+                          "it; give a file name")
+    bundles = [read_bundle(p) for p in bundle_paths]
     figures_dir = output.with_name(f"{output.stem}_figures")
     try:
         output.parent.mkdir(parents=True, exist_ok=True)

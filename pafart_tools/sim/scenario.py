@@ -10,12 +10,14 @@ from __future__ import annotations
 import hashlib
 import itertools
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, ScenarioError
+from ..inputs import regular_file
 from ..scenarios import builtin_scenarios, resolve_scenario
 
 __all__ = [
@@ -110,13 +112,14 @@ class NavigationSpec:
     initial_splits: int = 0  # initial partition: every cell but the goal halved this often
 
     def __post_init__(self) -> None:
-        checks = {"model": self.model in ("pafartna", "fartna"), "sbg": self.sbg >= 0,
-                  "min_cell_size": self.min_cell_size > 0, "potf_max_runs": self.potf_max_runs >= 1,
-                  "max_aims": self.max_aims >= 1, "initial_splits": 0 <= self.initial_splits <= 8}
-        for name, ok in checks.items():
-            if not ok:
-                raise ConfigError(f"navigation parameter {name} = {getattr(self, name)!r} is out "
-                                  "of range")
+        if self.model not in ("pafartna", "fartna"):
+            raise ConfigError(f"navigation parameter model = {self.model!r}: choose pafartna or "
+                              "fartna")
+        for name in ("sbg", "min_cell_size", "potf_max_runs", "max_aims", "initial_splits"):
+            value, (lo, hi) = getattr(self, name), RANGES[f"navigation.{name}"]
+            if not (isinstance(value, int | float) and math.isfinite(value) and lo <= value <= hi):
+                raise ConfigError(f"navigation parameter {name} = {value!r} is out of range: "
+                                  f"[{lo:g}, {hi:g}]")
 
 
 @dataclass(frozen=True)
@@ -135,6 +138,30 @@ class Scenario:
 
 
 # ---- validation helpers ---------------------------------------------------------------------
+
+# The range of every number a scenario holds, by key path ("[]" for any index), on top of the
+# type and sign checks where the key is read: docs/scenario-format.md lists them. Outside these
+# a run is a unit error or a runaway (dt = 1e-7 s is a 10^6 times longer run).
+RANGES: dict[str, tuple[float, float]] = {
+    "seed": (0, 2**63 - 1),
+    "world.bounds[]": (-1e4, 1e4),
+    "world.obstacles[].rect[]": (-1e4, 1e4),
+    "robot.radius": (0, 5), "robot.max_speed": (0, 10), "robot.max_turn_rate": (0, 3600),
+    "robot.stop_distance": (0, 2), "robot.dt": (0.001, 1),
+    "robot.odometry.trans_noise": (0, 1), "robot.odometry.rot_noise": (0, 90),
+    "sensors.laser.aperture": (0, 360), "sensors.laser.beams": (1, 100_000),
+    "sensors.laser.max_range": (0, 1000), "sensors.laser.noise_std": (0, 10),
+    "sensors.laser.mount[]": (-1e4, 1e4),
+    "sensors.ir.count": (0, 3600), "sensors.ir.max_range": (0, 100),
+    "sensors.ir.noise_std": (0, 10),
+    "navigation.sbg": (0, 10), "navigation.min_cell_size": (0.001, 1e4),
+    "navigation.potf_max_runs": (1, 100), "navigation.max_aims": (1, 1_000_000),
+    "navigation.initial_splits": (0, 8),
+    "trials[].start[]": (-1e4, 1e4), "trials[].goal[]": (-1e4, 1e4),
+    "trials[].waypoints[][]": (-1e4, 1e4), "trials[].time_limit": (0, 1e6),
+    "trials[].changes[].at": (0, 1e6), "trials[].changes[].add[].rect[]": (-1e4, 1e4),
+}
+MAX_STEPS_PER_TRIAL = 10_000_000  # time_limit / dt
 
 
 class _Checker:
@@ -163,6 +190,8 @@ class _Checker:
         if isinstance(value, bool) or not isinstance(value, kinds):
             raise self.fail(path, f"must be {'an integer' if integer else 'a number'}, "
                             f"got {_show(value)}")
+        if isinstance(value, int) and abs(value) > 2**63:
+            raise self.fail(path, f"must be a 64-bit integer, got {str(value)[:20]}...")
         if not math.isfinite(value):
             raise self.fail(path, f"must be finite, got {value}")
         if positive and value <= 0:
@@ -171,6 +200,9 @@ class _Checker:
             raise self.fail(path, f"must be >= {low}, got {value}")
         if high is not None and value > high:
             raise self.fail(path, f"must be <= {high}, got {value}")
+        lo, hi = RANGES.get(re.sub(r"\[\d+\]", "[]", path), (-math.inf, math.inf))
+        if not lo <= value <= hi:
+            raise self.fail(path, f"must lie in [{lo:g}, {hi:g}], got {value:g}")
         return value
 
     def string(self, value: Any, path: str) -> str:
@@ -226,7 +258,7 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: no such file and no built-in scenario of that name "
                             f"(built-in: {', '.join(builtin_scenarios())})")
     try:
-        raw = path.read_bytes()
+        raw = regular_file(path, ScenarioError).read_bytes()
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read: {exc.strerror or exc}") from None
     return parse_scenario(raw, source=str(path))
@@ -242,6 +274,8 @@ def parse_scenario(raw: bytes | str, source: str = "<scenario>") -> Scenario:
         raise check.fail("", "is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise check.fail("", f"is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise check.fail("", "is nested too deeply to be a scenario") from None
 
     check.table(data, "", {"format", "name", "description", "seed", "world", "robot",
                            "sensors", "navigation", "trials"}, {"format", "name", "world",
@@ -433,4 +467,7 @@ def _trial(check: _Checker, item: Any, path: str, bounds: Rect, robot: RobotSpec
         raise check.fail(f"{path}.goal", "is required for a trial without waypoints")
     time_limit = float(check.number(item.get("time_limit", 900.0), f"{path}.time_limit",
                                     positive=True))
+    if time_limit / robot.dt > MAX_STEPS_PER_TRIAL:
+        raise check.fail(f"{path}.time_limit", f"is {time_limit / robot.dt:.3g} control steps "
+                         f"of robot.dt = {robot.dt} s; at most {MAX_STEPS_PER_TRIAL:.0e}")
     return Trial((x, y, math.radians(heading)), goal, time_limit, waypoints, tuple(changes))

@@ -1,0 +1,104 @@
+"""The parts of a log that code acts on, checked once where they are read: the ``pafart``
+metadata record (at open) and each event. A log is outside input: one bad value becomes one
+``LogError`` naming the file and the key, never a KeyError three modules later."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from ..errors import LogError
+
+__all__ = ["check_event", "check_metadata"]
+
+_MAX_SPAN_M = 1e6  # a world wider than 1000 km is a unit error, not a building
+_MAX_TRIALS = 1_000_000
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) \
+        and math.isfinite(value)
+
+
+def _numbers(value: Any, n: int) -> bool:
+    return isinstance(value, list) and len(value) == n and all(_number(v) for v in value)
+
+
+def _fail(path: Path, where: str, problem: str) -> LogError:
+    return LogError(f"{path}: {where} {problem}")
+
+
+def check_metadata(meta: dict[str, Any], path: Path) -> dict[str, Any]:
+    """The metadata record, its acted-on keys checked (``world_bounds``, ``robot_radius``,
+    ``laser``, ``ir``, ``trials``); other keys pass as they are."""
+    where = "metadata"
+    bounds = meta.get("world_bounds")
+    if bounds is not None:
+        if not _numbers(bounds, 4):
+            raise _fail(path, f"{where} world_bounds", f"must be 4 finite numbers, got "
+                        f"{str(bounds)[:60]}")
+        x0, y0, x1, y1 = bounds
+        if not (x0 < x1 and y0 < y1):
+            raise _fail(path, f"{where} world_bounds", f"needs x0 < x1 and y0 < y1, got {bounds}")
+        if max(x1 - x0, y1 - y0) > _MAX_SPAN_M:
+            raise _fail(path, f"{where} world_bounds", f"spans more than {_MAX_SPAN_M:g} m")
+    radius = meta.get("robot_radius")
+    if radius is not None and not (_number(radius) and 0 < radius <= 100):
+        raise _fail(path, f"{where} robot_radius", f"must be a number in (0, 100] m, got "
+                    f"{str(radius)[:40]}")
+    for sensor in ("laser", "ir"):
+        spec = meta.get(sensor)
+        if spec is None:
+            continue
+        if not isinstance(spec, dict):
+            raise _fail(path, f"{where} {sensor}", f"must be a JSON object, got {str(spec)[:40]}")
+        if "mount" in spec and not _numbers(spec["mount"], 3):
+            raise _fail(path, f"{where} {sensor}.mount", "must be 3 finite numbers (x, y, yaw)")
+        if "max_range" in spec and not (_number(spec["max_range"]) and spec["max_range"] > 0):
+            raise _fail(path, f"{where} {sensor}.max_range", "must be a positive number")
+    trials = meta.get("trials")
+    if trials is not None and not (isinstance(trials, list)
+                                   and all(isinstance(t, dict) for t in trials)):
+        raise _fail(path, f"{where} trials", "must be a list of JSON objects")
+    return meta
+
+
+def _trial(data: dict, path: Path, where: str) -> None:
+    trial = data.get("trial")
+    if not (isinstance(trial, int) and not isinstance(trial, bool)
+            and 0 <= trial < _MAX_TRIALS):
+        raise _fail(path, where, f"needs an integer 'trial' in [0, {_MAX_TRIALS}), got "
+                    f"{str(trial)[:30]}")
+
+
+def check_event(kind: Any, data: Any, stamp_ns: int, path: Path) -> None:
+    """An event's fields that code reads; unknown kinds pass."""
+    where = f"event at t = {stamp_ns / 1e9:.3f} s"
+    if not isinstance(kind, str) or not isinstance(data, dict):
+        raise _fail(path, where, "is not a JSON object with a 'kind'")
+    where = f"{kind} {where}"
+    if kind in ("trial_start", "trial_end", "stuck"):
+        _trial(data, path, where)
+    if kind == "trial_start":
+        if data.get("start") is not None and not _numbers(data["start"], 3):
+            raise _fail(path, where, "'start' must be 3 finite numbers")
+        goal = data.get("goal")
+        if goal is not None and not (_numbers(goal, 4) and goal[0] < goal[2]
+                                     and goal[1] < goal[3]):
+            raise _fail(path, where, "'goal' must be a box x0, y0, x1, y1")
+    elif kind == "trial_end":
+        for key in ("t_start", "t_end", "path_length", "stuck_count", "real_aims",
+                    "predictive_aims", "splits", "merges"):
+            if data.get(key) is not None and not _number(data[key]):
+                raise _fail(path, where, f"'{key}' must be a finite number")
+        if data.get("success") is not None and not isinstance(data["success"], bool):
+            raise _fail(path, where, "'success' must be true or false")
+        if data.get("reason") is not None and not isinstance(data["reason"], str):
+            raise _fail(path, where, "'reason' must be text")
+    elif kind == "world_change":
+        added, removed = data.get("added", {}), data.get("removed", [])
+        if not (isinstance(added, dict) and all(_numbers(v, 4) for v in added.values())):
+            raise _fail(path, where, "'added' must map ids to boxes x0, y0, x1, y1")
+        if not (isinstance(removed, list) and all(isinstance(v, str) for v in removed)):
+            raise _fail(path, where, "'removed' must be a list of obstacle ids")
