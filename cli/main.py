@@ -61,6 +61,9 @@ class _Group(click.Group):
             return super().invoke(ctx)
         except PafartError as exc:
             _fail(f"error: {exc}", 2)
+        except click.UsageError as exc:  # one line, as for every other bad input
+            command = f"{exc.ctx.command_path}: " if exc.ctx else ""
+            _fail(f"error: {command}{exc.format_message()}", 2)
         except OSError as exc:  # the system refused: disk full, permissions, a vanished file
             where = f"{exc.filename}: " if exc.filename else ""
             _fail(f"error: {where}{exc.strerror or exc}", 2)

@@ -63,18 +63,22 @@ class LogWriter:
             raise LogError(f"{self.path}: exists; choose another output or allow overwriting")
         try:
             if is_special(self.path):  # /dev/null, a FIFO: written through, never replaced
-                self._file, self._tmp = open(self.path, "wb"), None  # noqa: SIM115 - closed in close()
+                self._file, self._tmp = _Unseekable(open(self.path, "wb")), None  # noqa: SIM115
             else:
                 fd, self._tmp = temp_file(self.path)
                 self._file = os.fdopen(fd, "wb")
         except OSError as exc:
             raise LogError(f"{self.path}: cannot write here: {exc.strerror or exc}") from None
-        self._writer = Writer(self._file, compression=CompressionType.LZ4)
-        self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")
-        meta = {"format_version": str(c.FORMAT_VERSION), "tool_version": __version__}
-        meta.update({k: v if isinstance(v, str) else json.dumps(v)
-                     for k, v in self._metadata.items()})
-        self._writer.add_metadata(c.METADATA_NAME, meta)
+        try:  # a failure here is before __enter__ returns: __exit__ would not clean up
+            self._writer = Writer(self._file, compression=CompressionType.LZ4)
+            self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")
+            meta = {"format_version": str(c.FORMAT_VERSION), "tool_version": __version__}
+            meta.update({k: v if isinstance(v, str) else json.dumps(v)
+                         for k, v in self._metadata.items()})
+            self._writer.add_metadata(c.METADATA_NAME, meta)
+        except BaseException:
+            self.abort()
+            raise
         return self
 
     def close(self) -> None:
@@ -225,6 +229,32 @@ class LogWriter:
             self.write_world(record)
         else:
             self.write_event(record)
+
+
+class _Unseekable:
+    """A pipe or device as the MCAP writer's stream: it asks ``tell()`` for record offsets,
+    which a pipe cannot answer, so the bytes written are counted."""
+
+    def __init__(self, f) -> None:
+        self._f, self._written = f, 0
+
+    def write(self, data) -> int:
+        n = self._f.write(data)
+        self._written += n
+        return n
+
+    def tell(self) -> int:
+        return self._written
+
+    @property
+    def closed(self) -> bool:
+        return self._f.closed
+
+    def flush(self) -> None:
+        self._f.flush()
+
+    def close(self) -> None:
+        self._f.close()
 
 
 def _map_to_odom(truth: Pose2D, odom: Pose2D) -> Pose2D:
