@@ -25,6 +25,7 @@ from typing import Any
 
 from .atomic import exchange, temp_dir, writer_lock
 from .errors import PafartError
+from .inputs import regular_file
 
 __all__ = [
     "BUNDLE_FILES",
@@ -37,6 +38,7 @@ __all__ = [
     "read_bundle",
 ]
 
+BUNDLE_FORMAT = 1  # info.json's bundle_format; a bundle written before it had none
 BUNDLE_FILES = ("info.json", "summary.json", "timeseries.csv", "trials.csv", "map.mcap")
 # Measured, not computed: they differ between two replays of the same log.
 TIMING_KEYS = ("us_per_point", "us_per_scan", "replay_seconds", "realtime_factor",
@@ -196,9 +198,59 @@ def _parse(text: str) -> Any:
     return {"True": True, "False": False}.get(text, text)
 
 
-def _read_csv(path: Path) -> list[dict[str, Any]]:
+_MAX_BUNDLE_FILE = 256 * 1024 * 1024  # a bundle's JSON or CSV larger than this is not ours
+# info.json keys that code acts on, and what each must be.
+_INFO_TYPES: dict[str, tuple[type, ...]] = {
+    "model": (str,), "log": (str,), "log_relative": (str,), "log_name": (str,),
+    "log_sha256": (str,), "pose": (str,), "gap": (int, float), "world_bounds": (list,),
+    "bundle_format": (int,),
+}
+
+
+def _read_csv(path: Path, numeric: tuple[str, ...] = ()) -> list[dict[str, Any]]:
+    """Rows as dicts; every row must have the header's fields, and ``numeric`` columns must be
+    numbers (or empty)."""
     with open(path, newline="") as f:
-        return [{k: _parse(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        reader = csv.DictReader(f)
+        rows = []
+        for line, row in enumerate(reader, start=2):
+            if None in row or None in row.values():
+                raise BundleError(f"{path}: line {line} has {'more' if None in row else 'fewer'}"
+                                  f" fields than the header")
+            parsed = {k: _parse(v) for k, v in row.items()}
+            for k in numeric:
+                v = parsed.get(k)
+                if k in parsed and not _is_number_or_nan(v):
+                    raise BundleError(f"{path}: line {line}: {k} must be a number, got "
+                                      f"{str(v)[:30]!r}")
+            rows.append(parsed)
+        return rows
+
+
+def _is_number_or_nan(v: Any) -> bool:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return False
+    return abs(v) <= 2**63 if isinstance(v, int) else not math.isinf(v)
+
+
+def _read_json(path: Path) -> Any:
+    if path.stat().st_size > _MAX_BUNDLE_FILE:
+        raise BundleError(f"{path}: larger than {_MAX_BUNDLE_FILE >> 20} MB; not a bundle file")
+    try:
+        return json.loads(regular_file(path, BundleError).read_text())
+    except RecursionError:
+        raise BundleError(f"{path}: nested too deeply") from None
+    except (OSError, ValueError) as exc:
+        raise BundleError(f"{path}: malformed bundle JSON ({str(exc)[:80]})") from None
+
+
+def _summary_value(value: Any, key: str, path: Path) -> float:
+    if value is None:
+        return float("nan")
+    if not _is_number_or_nan(value) or math.isnan(value):
+        raise BundleError(f"{path}: {key} must be a finite number or null, got "
+                          f"{str(value)[:30]}")
+    return value
 
 
 def read_bundle(path: str | Path) -> Bundle:
@@ -209,20 +261,27 @@ def read_bundle(path: str | Path) -> Bundle:
     missing = [n for n in BUNDLE_FILES[:4] if not (path / n).is_file()]
     if missing:
         raise BundleError(f"{path}: not a complete bundle (missing {', '.join(missing)})")
-    try:
-        info = json.loads((path / "info.json").read_text())
-        summary = json.loads((path / "summary.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise BundleError(f"{path}: malformed bundle JSON ({exc})") from None
+    info, summary = _read_json(path / "info.json"), _read_json(path / "summary.json")
     if not isinstance(summary, dict) or not isinstance(info, dict):
         raise BundleError(f"{path}: summary.json and info.json must be JSON objects")
-    bad = [k for k, v in summary.items() if v is not None and not isinstance(v, int | float)]
-    if bad:
-        raise BundleError(f"{path}: summary.json values must be numbers ({', '.join(bad)})")
-    summary = {k: float("nan") if v is None else v for k, v in summary.items()}
+    version = info.get("bundle_format", BUNDLE_FORMAT)
+    if version != BUNDLE_FORMAT:
+        raise BundleError(f"{path}: bundle format {str(version)[:20]!r} is not known to this "
+                          f"tool (it reads format {BUNDLE_FORMAT})")
+    for key, kinds in _INFO_TYPES.items():
+        if info.get(key) is not None and (isinstance(info[key], bool)
+                                          or not isinstance(info[key], kinds)):
+            raise BundleError(f"{path / 'info.json'}: {key} must be "
+                              f"{' or '.join(k.__name__ for k in kinds)}")
+    bounds = info.get("world_bounds")
+    if bounds is not None and not (len(bounds) == 4 and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in bounds) and bounds[0] < bounds[2] and bounds[1] < bounds[3]):
+        raise BundleError(f"{path / 'info.json'}: world_bounds must be a box x0, y0, x1, y1")
+    summary = {k: _summary_value(v, k, path / "summary.json") for k, v in summary.items()}
     try:
-        timeseries = _read_csv(path / "timeseries.csv")
-        trials = _read_csv(path / "trials.csv")
+        timeseries = _read_csv(path / "timeseries.csv", ("t", "n_categories"))
+        trials = _read_csv(path / "trials.csv", ("trial", "t_start", "t_end"))
     except (OSError, csv.Error, UnicodeDecodeError) as exc:
-        raise BundleError(f"{path}: malformed bundle CSV ({exc})") from None
+        raise BundleError(f"{path}: malformed bundle CSV ({str(exc)[:80]})") from None
     return Bundle(path, info, summary, timeseries, trials)

@@ -125,6 +125,10 @@ def compare_bundles(base: str | Path, new: str | Path,
         n = next(iter(new_bundles.values())) if single else new_bundles.get(label)
         if n is None:
             raise BundleError(f"{new}: no bundle for {label} (the baseline has one)")
+        compared = [m for m in rules if m in b.summary]
+        if not compared:
+            raise BundleError(f"{b.path}: summary.json has none of the compared metrics "
+                              f"({', '.join(rules)}); a baseline must hold what it guards")
         for metric, rule in rules.items():
             if metric not in b.summary:
                 continue

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .bundle import BundleBuilder, log_reference
+from .bundle import BUNDLE_FORMAT, BundleBuilder, log_reference
 from .errors import ConfigError, LogError
 from .logio import LogWriter, open_log
 from .logio import codecs as cdr
@@ -144,6 +144,7 @@ def replay(
                 raise LogError(f"{log_path}: no laser scans to replay")
             info = {
                 "tool": "pafart-tools", "tool_version": __version__, "git_commit": _git_commit(),
+                "bundle_format": BUNDLE_FORMAT,
                 **log_reference(log_path, output),
                 "scenario_name": meta.get("scenario_name"), "source": meta.get("source"),
                 "model": model, "pose": pose, "every": every, "gap": gap, "tol": tol,

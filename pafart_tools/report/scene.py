@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bundle import Bundle, find_log
+from ..bundle import Bundle, BundleError, find_log
+from ..inputs import regular_file
 from ..logio import codecs, open_log
 from ..perception import sensor_pose
 from ..types import Event, Partition, Plan, Pose2D, Step, WorldUpdate
@@ -46,16 +47,22 @@ def map_snapshots(bundle_path: Path, stamps: list[int]) -> dict[int, np.ndarray]
     if not path.exists() or not stamps:
         return {}
     chosen: dict[int, tuple[int, bytes]] = {}
-    with open(path, "rb") as f:
-        for _, _, message in make_reader(f).iter_messages(topics=["/map/fars"]):
-            for stamp in stamps:
-                best = chosen.get(stamp)
-                if best is None or (message.log_time <= stamp and message.log_time >= best[0]):
-                    chosen[stamp] = (message.log_time, message.data)
-    out = {}
-    for stamp, (_, data) in chosen.items():
-        vertices = codecs.decode_triangle_points(data)[:, :2].reshape(-1, 6, 2)
-        out[stamp] = np.concatenate([vertices[:, 0], vertices[:, 2]], axis=1)
+    try:
+        with open(regular_file(path, BundleError), "rb") as f:
+            for _, _, message in make_reader(f).iter_messages(topics=["/map/fars"]):
+                for stamp in stamps:
+                    best = chosen.get(stamp)
+                    if best is None or (best[0] <= message.log_time <= stamp):
+                        chosen[stamp] = (message.log_time, message.data)
+        out = {}
+        for stamp, (_, data) in chosen.items():
+            vertices = codecs.decode_triangle_points(data)[:, :2].reshape(-1, 6, 2)
+            out[stamp] = np.concatenate([vertices[:, 0], vertices[:, 2]], axis=1)
+    except BundleError:
+        raise
+    except Exception as exc:  # mcap and the decoder raise many kinds on damaged input
+        raise BundleError(f"{path}: damaged map snapshots ({type(exc).__name__}: "
+                          f"{str(exc)[:80]}); replay the log again") from None
     return out
 
 
