@@ -35,7 +35,9 @@ def carmen_command(file: Path, output: Path, max_range: float) -> None:
         summary = import_carmen(file, output, max_range=max_range, progress=progress)
     skipped = ", ".join(f"{k} x{v}" for k, v in sorted(summary.skipped.items())) or "none"
     click.echo(f"Wrote {output}: {summary.scans} scans, {summary.odometry} odometry lines; "
-               f"skipped message types: {skipped}; malformed lines: {summary.malformed}.")
+               f"skipped message types: {skipped}; malformed lines: {summary.malformed}"
+               + (f" (first at line {summary.malformed_lines[0]})" if summary.malformed_lines
+                  else "") + ".")
 
 
 def _pose(ctx, param, value: str | None) -> Pose2D | None:

@@ -275,8 +275,8 @@ def read_bundle(path: str | Path) -> Bundle:
                               f"{' or '.join(k.__name__ for k in kinds)}")
     bounds = info.get("world_bounds")
     if bounds is not None and not (len(bounds) == 4 and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in bounds) and bounds[0] < bounds[2] and bounds[1] < bounds[3]):
+            _is_number_or_nan(v) and not math.isnan(v) for v in bounds)
+            and bounds[0] < bounds[2] and bounds[1] < bounds[3]):
         raise BundleError(f"{path / 'info.json'}: world_bounds must be a box x0, y0, x1, y1")
     summary = {k: _summary_value(v, k, path / "summary.json") for k, v in summary.items()}
     try:

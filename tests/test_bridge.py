@@ -190,3 +190,45 @@ def test_people_replay_pafartna_contradicts_fewer_beams(tmp_path: Path) -> None:
         assert math.isnan(run.summary["false_occupied_area"])  # no ground truth
         assert run.summary["model_bytes"] < run.summary["grid_bytes_same_area"]
     assert late["pafartna"] < late["fartna"]
+
+
+R5_OK = " ".join(["1.5"] * 5)
+
+
+@pytest.mark.parametrize("line", [
+    f"FLASER 5 {R5_OK} 1.0 2.0 0.5 1.0 2.0 0.5 2147483648.0 host 10.0",   # stamp >= 2^31 s
+    f"FLASER 5 {R5_OK} 1.0 2.0 0.5 1.0 2.0 0.5 -1.0 host 10.0",           # negative stamp
+    f"FLASER 5 {R5_OK} 1.0 2.0 0.5 1.0 2.0 0.5 1e300 host 10.0",
+    f"FLASER 1e999 {R5_OK} 1.0 2.0 0.5 1.0 2.0 0.5 10.0 host 10.0",       # a count of 1e999
+    f"FLASER 5 {R5_OK} 1.0 2.0 1e999 1.0 2.0 0.5 10.0 host 10.0",         # heading 1e999
+    "FLASER 5 1.5 nan 1.5 1.5 1.5 1.0 2.0 0.5 1.0 2.0 0.5 10.0 host 10.0",  # a nan range
+    "FLASER 5 1.5 abc 1.5 1.5 1.5 1.0 2.0 0.5 1.0 2.0 0.5 10.0 host 10.0",  # a word range
+    "FLASER 5 1.5 -2 1.5 1.5 1.5 1.0 2.0 0.5 1.0 2.0 0.5 10.0 host 10.0",   # a negative range
+    f"FLASER 5 {R5_OK} nan 2.0 0.5 1.0 2.0 0.5 10.0 host 10.0",           # a nan pose
+    f"ROBOTLASER1 0 1e39 3.1416 0.7854 8.0 0.01 0 5 {R5_OK} 0 3.0 4.0 1.0 2.9 4.0 1.0 "
+    "0.1 0.0 0.5 0.3 0.0 13.0 host 13.0",                                 # float32 overflow
+    f"ROBOTLASER1 0 -1.5 3.1 0.78 1e39 0.01 0 5 {R5_OK} 0 3.0 4.0 1.0 2.9 4.0 1.0 "
+    "0.1 0.0 0.5 0.3 0.0 13.0 host 13.0",
+    "FLASER 0 1.0 2.0 0.5 1.0 2.0 0.5 10.0 host 10.0",                    # no beams
+])
+def test_hostile_carmen_fields_are_skipped_with_their_line(tmp_path: Path, line: str) -> None:
+    good = f"FLASER 5 {R5_OK} 1.0 2.0 0.5 1.0 2.0 0.5 11.0 host 11.0"
+    path = _write(tmp_path, ["# header", line, good])
+    summary = import_carmen(path, tmp_path / "out.mcap")
+    assert summary.malformed == 1 and summary.malformed_lines == [2]
+    with open_log(tmp_path / "out.mcap") as log:
+        steps = list(log.steps())
+        bounds = log.metadata["world_bounds"]
+    assert len(steps) == 1 and all(math.isfinite(v) for v in bounds)
+    assert np.isfinite(steps[0].laser.ranges_m).all()
+
+
+@pytest.mark.parametrize("param", ["robot_frontlaser_offset abc", "robot_frontlaser_offset 1e999",
+                                   "robot_rearlaser_offset nan"])
+def test_non_numeric_params_the_import_uses_are_refused(tmp_path: Path, param: str) -> None:
+    path = _write(tmp_path, [f"PARAM {param} nohost 0",
+                             f"FLASER 5 {R5_OK} 1.0 2.0 0.5 1.0 2.0 0.5 11.0 host 11.0"])
+    result = CliRunner().invoke(cli, ["import", "carmen", str(path), "-o",
+                                      str(tmp_path / "o.mcap")])
+    assert result.exit_code == 2 and "PARAM" in result.stderr and "log.clf" in result.stderr
+    assert not (tmp_path / "o.mcap").exists()

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from ..errors import LogError
+from ..errors import ConfigError, LogError
 from ..inputs import regular_file
 from ..types import Pose2D, Scan, StepBatch
 from .writer import LogWriter
@@ -63,13 +63,45 @@ class CarmenSummary:
     skipped: Counter = field(default_factory=Counter)  # message type -> lines skipped
     malformed: int = 0
     params: dict[str, str] = field(default_factory=dict)
+    malformed_lines: list[int] = field(default_factory=list)  # the first few, 1-based
+
+    def reject(self, line: int) -> None:
+        self.malformed += 1
+        if len(self.malformed_lines) < 10:
+            self.malformed_lines.append(line)
+
+
+# What a field may hold (a line breaking one is skipped as malformed, its number kept): ROS
+# time is int32 seconds; beyond these, coordinates and angles are garbage, not a robot.
+_MAX_STAMP_S = 2**31 - 1
+_MAX_COORD_M = 1e6
+_MAX_ANGLE = 4 * math.pi
+_MAX_HEADING = 1e3  # rad: dead reckoning may wind up, not without bound
+_MAX_BEAMS = 100_000
 
 
 def _stamp(text: str) -> int:
-    value = float(text)
-    if not math.isfinite(value):
-        raise ValueError("timestamp")
-    return round(value * 1e9)
+    return _stamp_value(float(text))
+
+
+def _count(value: float, least: int = 0) -> int:
+    if not (math.isfinite(value) and value == int(value) and least <= value <= _MAX_BEAMS):
+        raise ValueError("count")
+    return int(value)
+
+
+def _pose(x: float, y: float, th: float) -> Pose2D:
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th) and
+            abs(x) <= _MAX_COORD_M and abs(y) <= _MAX_COORD_M and abs(th) <= _MAX_HEADING):
+        raise ValueError("pose")
+    return Pose2D(float(x), float(y), float(th))
+
+
+def _checked_ranges(ranges: np.ndarray) -> np.ndarray:
+    """Ranges are numbers >= 0 (inf: no return); a word, NaN or a negative range is not."""
+    if np.isnan(ranges).any() or (ranges < 0).any():
+        raise ValueError("ranges")
+    return ranges
 
 
 _POW10 = np.array([10.0**k for k in range(23)])
@@ -174,21 +206,23 @@ def _numbers_many(lines: list[str]) -> list[np.ndarray]:
 def _parse_laser(kind: str, v: np.ndarray, max_range: float):
     """A FLASER/RLASER/ROBOTLASER1/RAWLASER line, from its tokens as numbers."""
     if kind in _OLD_LASERS:
-        n = int(v[1])
+        n = _count(v[1], least=1)
         if len(v) != n + 11:
             raise ValueError("field count")
-        x, y, th = v[2 + n : 5 + n]
         fov = math.pi
         start = -fov / 2 + (math.pi if kind == "RLASER" else 0.0)  # the rear laser looks back
-        return CarmenScan(_stamp_value(v[8 + n]), v[2 : 2 + n].copy(), start,
-                          fov / max(n - 1, 1), max_range, Pose2D(float(x), float(y), float(th)),
+        return CarmenScan(_stamp_value(v[8 + n]), _checked_ranges(v[2 : 2 + n].copy()), start,
+                          fov / max(n - 1, 1), max_range, _pose(*v[2 + n : 5 + n]),
                           _OLD_LASERS[kind])
     start, fov, res, laser_max = (float(t) for t in v[2:6])
-    n = int(v[8])
-    ranges = v[9 : 9 + n].copy()
+    if not all(math.isfinite(a) and abs(a) <= _MAX_ANGLE for a in (start, fov, res)) or \
+            not (math.isfinite(laser_max) and 0 <= laser_max <= _MAX_COORD_M):
+        raise ValueError("laser geometry")
+    n = _count(v[8], least=1)
+    ranges = _checked_ranges(v[9 : 9 + n].copy())
     if len(ranges) != n:
         raise ValueError("field count")
-    m = int(v[9 + n])
+    m = _count(v[9 + n])
     rest = v[10 + n + m :]
     limit = min(laser_max, max_range) if laser_max > 0 else max_range
     increment = res if n < 2 else fov / (n - 1)
@@ -196,14 +230,14 @@ def _parse_laser(kind: str, v: np.ndarray, max_range: float):
         if len(rest) != 14:
             raise ValueError("field count")
         return CarmenScan(_stamp_value(rest[11]), ranges, start, increment, limit,
-                          Pose2D(*(float(t) for t in rest[0:3])), "robotlaser1")
+                          _pose(*rest[0:3]), "robotlaser1")
     if len(rest) != 3:
         raise ValueError("field count")
     return CarmenScan(_stamp_value(rest[0]), ranges, start, increment, limit, None, kind.lower())
 
 
 def _stamp_value(value: float) -> int:
-    if not math.isfinite(value):
+    if not (math.isfinite(value) and 0 <= value <= _MAX_STAMP_S):
         raise ValueError("timestamp")
     return round(value * 1e9)
 
@@ -215,7 +249,7 @@ def _parse_line(words: list[str], max_range: float, summary: CarmenSummary):
         if len(words) != 10:
             raise ValueError("field count")
         x, y, th = (float(v) for v in words[1:4])
-        return ("odom", _stamp(words[7]), Pose2D(x, y, th))
+        return ("odom", _stamp(words[7]), _pose(x, y, th))
     if kind == "PARAM":
         if len(words) < 3:
             raise ValueError("field count")
@@ -250,46 +284,52 @@ def parse_carmen(path: str | Path, max_range: float = DEFAULT_MAX_RANGE,
     path = Path(path)
     summary = summary if summary is not None else CarmenSummary()
     lines = _read_lines(path)
+    numbered = list(range(1, len(lines) + 1))
     if odometry is not None:
-        rest = [line for line in lines if not line.startswith("ODOM ")]
-        if len(rest) < len(lines):
-            odometry += [line for line in lines if line.startswith("ODOM ")]
-        summary.odometry += len(lines) - len(rest)
-        lines = rest
+        odom = [k for k, line in enumerate(lines) if line.startswith("ODOM ")]
+        if odom:
+            odometry += [(k + 1, lines[k]) for k in odom]
+            keep = np.ones(len(lines), dtype=bool)
+            keep[odom] = False
+            numbered = [n for n, ok in zip(numbered, keep, strict=True) if ok]
+            lines = [line for line, ok in zip(lines, keep, strict=True) if ok]
+        summary.odometry += len(odom)
     kinds = [line[: line.find(" ")] if " " in line else line.strip() for line in lines]
     lasers = [k in _OLD_LASERS or k == "ROBOTLASER1" or k.startswith("RAWLASER") for k in kinds]
     numbers = iter(_numbers_many([line for line, laser in zip(lines, lasers, strict=True)
                                   if laser]))
-    for line, kind, laser in zip(lines, kinds, lasers, strict=True):
+    for number, line, kind, laser in zip(numbered, lines, kinds, lasers, strict=True):
         if not kind or kind.startswith("#"):
             continue
         if laser:
             try:
                 record = _parse_laser(kind, next(numbers), max_range)
-            except (ValueError, IndexError):
-                summary.malformed += 1
+            except (ValueError, IndexError, OverflowError):
+                summary.reject(number)
                 continue
             summary.scans += 1
             yield record
             continue
         try:
             record = _parse_line(line.split(), max_range, summary)
-        except (ValueError, IndexError):
-            summary.malformed += 1
+        except (ValueError, IndexError, OverflowError):
+            summary.reject(number)
             continue
         if record is not None:
             summary.odometry += 1
             yield record
 
 
-def parse_odometry(lines: list[str], summary: CarmenSummary) -> tuple[np.ndarray, np.ndarray]:
-    """ODOM lines -> (stamps_ns sorted, poses (n, 3)); malformed lines are counted."""
+def parse_odometry(lines: list[tuple[int, str]], summary: CarmenSummary
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(line number, ODOM line) -> (stamps_ns sorted, poses (n, 3)); malformed lines are
+    counted."""
     stamps, poses = [], []
-    for line in lines:
+    for number, line in lines:
         try:
             record = _parse_line(line.split(), DEFAULT_MAX_RANGE, summary)
-        except (ValueError, IndexError):
-            summary.malformed += 1
+        except (ValueError, IndexError, OverflowError):
+            summary.reject(number)
             summary.odometry -= 1
             continue
         stamps.append(record[1])
@@ -317,13 +357,28 @@ _MAX_RANGE_PARAMS = ("robot_front_laser_max", "laser_front_laser_max_range",
                      "laser_laser1_max_range")
 
 
+def _param_number(path: Path, params: dict[str, str], name: str, limit: float = 10.0) -> float:
+    """A PARAM the import acts on (a laser offset, m): a number within ``limit``, 0 if absent."""
+    text = params.get(name) or "0"
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and abs(value) <= limit):
+        raise LogError(f"{path}: PARAM {name} = {text[:30]!r} is not a number in "
+                       f"[-{limit:g}, {limit:g}] m")
+    return value
+
+
 def _max_range_param(params: dict[str, str]) -> float | None:
     """The front laser's maximum range from the log's PARAM lines, if it has one."""
     for name in _MAX_RANGE_PARAMS:
         try:
-            return float(params[name])
+            value = float(params[name])
         except (KeyError, ValueError):
             continue
+        if math.isfinite(value) and 0 < value <= _MAX_COORD_M:
+            return value
     return None
 
 
@@ -336,8 +391,10 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
     ODOM lines that follow them and the world bounds need every scan before writing.
     """
     path = Path(path)
+    if max_range is not None and not (math.isfinite(max_range) and 0 < max_range <= _MAX_COORD_M):
+        raise ConfigError(f"--max-range must lie in (0, {_MAX_COORD_M:g}] m, got {max_range}")
     summary = CarmenSummary()
-    odometry: list[str] = []
+    odometry: list[tuple[int, str]] = []
     scans = [r for r in parse_carmen(path, math.inf, summary, odometry)
              if isinstance(r, CarmenScan)]
     if max_range is None:  # the PARAM lines are known only now
@@ -350,8 +407,8 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
         stamps, poses = parse_odometry(odometry, summary)
     else:
         stamps, poses = np.empty(0, dtype=np.int64), np.empty((0, 3))
-    offset = float(summary.params.get("robot_frontlaser_offset", 0.0) or 0.0)
-    rear = float(summary.params.get("robot_rearlaser_offset", 0.0) or 0.0)
+    offset = _param_number(path, summary.params, "robot_frontlaser_offset")
+    rear = _param_number(path, summary.params, "robot_rearlaser_offset")
     front = Pose2D(offset, 0.0, 0.0)
     placed: list[tuple[CarmenScan, Pose2D]] = []
     for record in scans:
