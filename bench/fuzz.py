@@ -16,7 +16,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from fuzzing import TARGETS, run  # noqa: E402
+from fuzzing import TARGETS, run
 
 
 def main() -> None:
