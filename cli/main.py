@@ -41,6 +41,7 @@ _COMMANDS = {
     "report": ("report", "report_command"),
     "compare": ("report", "compare_command"),
     "demo": ("report", "demo_command"),
+    "recover": ("recover", "recover_command"),
 }
 
 
@@ -91,6 +92,7 @@ def cli() -> None:
     report   bundle(s) -> HTML + PNG report
     compare  base new -> pass / fail on map quality (exit 0 / 1)
     demo     record, replay and report the paper's Experiment 2
+    recover  a log cut off mid-write -> a valid log of its complete part
     """
 
 

@@ -79,7 +79,11 @@ class LogReader:
                         if m.name == c.METADATA_NAME), None)
         except Exception as exc:  # mcap raises many kinds on damaged input
             self.close()
-            raise LogError(f"{self.path}: not a readable MCAP log ({_why(exc)})") from None
+            with open(self.path, "rb") as f:
+                mcap_magic = f.read(8) == b"\x89MCAP0\r\n"
+            hint = (f"; if it was cut off mid-write, `pafart recover {self.path} -o NEW.mcap` "
+                    "keeps its complete chunks") if mcap_magic else ""
+            raise LogError(f"{self.path}: not a readable MCAP log ({_why(exc)}){hint}") from None
         if raw is None:
             self.close()
             raise LogError(f"{self.path}: has no '{c.METADATA_NAME}' metadata record; "

@@ -33,11 +33,12 @@ _NO_OFFSET = Pose2D(0.0, 0.0, 0.0)
 class LogWriter:
     """``with LogWriter(path, metadata) as log: log.write_step(step) ...``
 
-    Refuses to overwrite an existing file unless ``overwrite=True``; metadata values are
-    JSON-encoded into the ``pafart`` metadata record next to ``format_version``.
+    Replaces an existing file (atomically) unless ``overwrite=False``; metadata values are
+    JSON-encoded into the ``pafart`` metadata record next to ``format_version`` (no record with
+    ``metadata=None``, for a copy that brings its own).
     """
 
-    def __init__(self, path: str | Path, metadata: dict[str, Any], *, overwrite: bool = True,
+    def __init__(self, path: str | Path, metadata: dict[str, Any] | None, *, overwrite: bool = True,
                  laser_mount: Pose2D = _NO_OFFSET, frames: c.Frames = c.Frames()) -> None:  # noqa: B008
         self.path = Path(path)
         self.frames = frames
@@ -72,10 +73,11 @@ class LogWriter:
         try:  # a failure here is before __enter__ returns: __exit__ would not clean up
             self._writer = Writer(self._file, compression=CompressionType.LZ4)
             self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")
-            meta = {"format_version": str(c.FORMAT_VERSION), "tool_version": __version__}
-            meta.update({k: v if isinstance(v, str) else json.dumps(v)
-                         for k, v in self._metadata.items()})
-            self._writer.add_metadata(c.METADATA_NAME, meta)
+            if self._metadata is not None:  # None: the caller copies a log's own record
+                meta = {"format_version": str(c.FORMAT_VERSION), "tool_version": __version__}
+                meta.update({k: v if isinstance(v, str) else json.dumps(v)
+                             for k, v in self._metadata.items()})
+                self._writer.add_metadata(c.METADATA_NAME, meta)
         except BaseException:
             self.abort()
             raise
@@ -112,6 +114,13 @@ class LogWriter:
             self.close()
         else:
             self.abort()
+
+    @property
+    def mcap_writer(self):
+        """The underlying ``mcap.writer.Writer``, for copying records as they are."""
+        if self._writer is None:
+            raise LogError(f"{self.path}: write before open()")
+        return self._writer
 
     # ---- records ---------------------------------------------------------------------------
 
