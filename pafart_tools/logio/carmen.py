@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import gzip
 import math
+import re
 import zlib
 from collections import Counter
 from collections.abc import Callable, Iterator
@@ -259,9 +260,31 @@ def _parse_line(words: list[str], max_range: float, summary: CarmenSummary):
     return None
 
 
+# Words that start CARMEN lines; a file whose beginning has none of them is not CARMEN text.
+_CARMEN_WORDS = re.compile(rb"^(#|PARAM |ODOM |FLASER |RLASER |ROBOTLASER|RAWLASER|TRUEPOS |"
+                           rb"NEFF |SYNC |SONAR |BUMPER |GPS|IMU )", re.M)
+_SNIFF_BYTES = 256 * 1024
+
+
+def _sniff(path: Path) -> None:
+    """Refuse early what is not CARMEN text: binary data, or a beginning with no CARMEN line
+    (a 100 MB random file used to be read and split whole before it was refused)."""
+    with open(path, "rb") as f:
+        head = f.read(_SNIFF_BYTES)
+    if head[:2] == b"\x1f\x8b":
+        try:
+            head = zlib.decompressobj(16 + zlib.MAX_WBITS).decompress(head, _SNIFF_BYTES)
+        except zlib.error as exc:
+            raise LogError(f"{path}: not a readable CARMEN log (gzip: {exc})") from None
+    if b"\x00" in head or (head and not _CARMEN_WORDS.search(head)):
+        raise LogError(f"{path}: not CARMEN text (no FLASER, ROBOTLASER1, RAWLASER, ODOM or "
+                       f"PARAM line in its first {_SNIFF_BYTES >> 10} kB)")
+
+
 def _read_lines(path: Path) -> list[str]:
     try:
         regular_file(path, LogError)
+        _sniff(path)
         with open(path, "rb") as f:
             raw = f.read()
         if raw[:2] == b"\x1f\x8b":
