@@ -7,7 +7,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-scenarios="exp1-sim-central-changes exp2-object-removed exp3-five-trials exp4-path-opened"
+scenarios="exp1-sim-central-changes exp2-object-removed exp3-five-trials exp4-path-opened
+  object-before-wall"
 for s in $scenarios; do
   pafart record "$s" -o "$work/$s.mcap" > /dev/null
   for m in pafartna fartna grid; do
