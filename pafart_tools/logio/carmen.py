@@ -24,9 +24,11 @@ Unknown message types, and lines that do not parse, are skipped and counted.
 from __future__ import annotations
 
 import gzip
+import heapq
 import math
 import re
 import zlib
+from array import array
 from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -281,42 +283,48 @@ def _sniff(path: Path) -> None:
                        f"PARAM line in its first {_SNIFF_BYTES >> 10} kB)")
 
 
-def _read_lines(path: Path) -> list[str]:
+_BLOCK_LINES = 4096  # lines parsed together: the numba number scan runs per block
+_REORDER = 1024  # scans held to put a log's out-of-order lines back in time order
+
+
+def _line_blocks(path: Path) -> Iterator[tuple[int, list[str]]]:
+    """(number of the first line, lines) in blocks, streamed: memory does not grow with the
+    log (a gzipped log is decompressed as it is read)."""
     try:
         regular_file(path, LogError)
         _sniff(path)
-        with open(path, "rb") as f:
-            raw = f.read()
-        if raw[:2] == b"\x1f\x8b":
-            raw = gzip.decompress(raw)
+        with open(path, "rb") as probe:
+            gz = probe.read(2) == b"\x1f\x8b"
+        with (gzip.open(path, "rb") if gz else open(path, "rb")) as f:
+            first, block = 1, []
+            for raw in f:
+                block.append(raw.decode("utf-8", errors="replace").rstrip("\r\n"))
+                if len(block) == _BLOCK_LINES:
+                    yield first, block
+                    first, block = first + len(block), []
+            if block:
+                yield first, block
     except OSError as exc:
-        raise LogError(f"{path}: cannot open: {exc.strerror or exc}") from None
+        raise LogError(f"{path}: cannot read: {exc.strerror or exc}") from None
     except (EOFError, gzip.BadGzipFile, zlib.error) as exc:
         raise LogError(f"{path}: not a readable CARMEN log ({exc})") from None
-    return raw.decode("utf-8", errors="replace").splitlines()
 
 
 def parse_carmen(path: str | Path, max_range: float = DEFAULT_MAX_RANGE,
-                 summary: CarmenSummary | None = None, odometry: list[str] | None = None
-                 ) -> Iterator[CarmenScan | tuple]:
+                 summary: CarmenSummary | None = None) -> Iterator[CarmenScan | tuple]:
     """Yield scans and ("odom", stamp_ns, pose) records in file order.
 
-    With ``odometry`` given, ODOM lines are appended to it unparsed instead (parse them later
-    with ``parse_odometry``, only if some scan needs them). The file is read whole.
+    The file is streamed.
     """
     path = Path(path)
     summary = summary if summary is not None else CarmenSummary()
-    lines = _read_lines(path)
-    numbered = list(range(1, len(lines) + 1))
-    if odometry is not None:
-        odom = [k for k, line in enumerate(lines) if line.startswith("ODOM ")]
-        if odom:
-            odometry += [(k + 1, lines[k]) for k in odom]
-            keep = np.ones(len(lines), dtype=bool)
-            keep[odom] = False
-            numbered = [n for n, ok in zip(numbered, keep, strict=True) if ok]
-            lines = [line for line, ok in zip(lines, keep, strict=True) if ok]
-        summary.odometry += len(odom)
+    for first, block in _line_blocks(path):
+        yield from _parse_block(first, block, max_range, summary)
+
+
+def _parse_block(first: int, lines: list[str], max_range: float, summary: CarmenSummary
+                 ) -> Iterator[CarmenScan | tuple]:
+    numbered = range(first, first + len(lines))
     kinds = [line[: line.find(" ")] if " " in line else line.strip() for line in lines]
     lasers = [k in _OLD_LASERS or k == "ROBOTLASER1" or k.startswith("RAWLASER") for k in kinds]
     numbers = iter(_numbers_many([line for line, laser in zip(lines, lasers, strict=True)
@@ -341,25 +349,6 @@ def parse_carmen(path: str | Path, max_range: float = DEFAULT_MAX_RANGE,
         if record is not None:
             summary.odometry += 1
             yield record
-
-
-def parse_odometry(lines: list[tuple[int, str]], summary: CarmenSummary
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """(line number, ODOM line) -> (stamps_ns sorted, poses (n, 3)); malformed lines are
-    counted."""
-    stamps, poses = [], []
-    for number, line in lines:
-        try:
-            record = _parse_line(line.split(), DEFAULT_MAX_RANGE, summary)
-        except (ValueError, IndexError, OverflowError):
-            summary.reject(number)
-            summary.odometry -= 1
-            continue
-        stamps.append(record[1])
-        poses.append(record[2])
-    order = np.argsort(np.array(stamps, dtype=np.int64), kind="stable")
-    return (np.array(stamps, dtype=np.int64)[order],
-            np.array(poses, dtype=np.float64).reshape(-1, 3)[order])
 
 
 def _interpolate(stamps: np.ndarray, poses: np.ndarray, t: int) -> Pose2D | None:
@@ -410,56 +399,93 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
                   ) -> CarmenSummary:
     """Convert a CARMEN log to ``output``; ``progress(fraction)`` follows the writing.
 
-    The log is parsed once into memory (a scan is a few kB), since RAWLASER poses need the
-    ODOM lines that follow them and the world bounds need every scan before writing.
+    The file is streamed three times, so that memory does not grow with its scans: the PARAM
+    and ODOM lines first (RAWLASER poses need the ODOM lines that follow them), then the scans
+    for the world bounds (the log's metadata, written first), then the scans to write. Only
+    the odometry track is kept whole (32 bytes per ODOM line). Scans are written in time
+    order, through a reorder buffer of ``_REORDER`` scans.
     """
     path = Path(path)
     if max_range is not None and not (math.isfinite(max_range) and 0 < max_range <= _MAX_COORD_M):
         raise ConfigError(f"--max-range must lie in (0, {_MAX_COORD_M:g}] m, got {max_range}")
     summary = CarmenSummary()
-    odometry: list[tuple[int, str]] = []
-    scans = [r for r in parse_carmen(path, math.inf, summary, odometry)
-             if isinstance(r, CarmenScan)]
+    track_stamps, track_poses = array("q"), array("d")  # 32 bytes per ODOM line
+    for record in parse_carmen(path, math.inf, summary):
+        if not isinstance(record, CarmenScan):
+            track_stamps.append(record[1])
+            track_poses.extend(record[2])
     if max_range is None:  # the PARAM lines are known only now
         max_range = _max_range_param(summary.params) or DEFAULT_MAX_RANGE
-
-    if not scans:
+    if not summary.scans:
         raise LogError(f"{path}: no laser lines (FLASER, RLASER, ROBOTLASER1, RAWLASER) found"
                        f" ({summary.malformed} malformed line(s))")
-    if any(r.laser_pose is None for r in scans):
-        stamps, poses = parse_odometry(odometry, summary)
-    else:
-        stamps, poses = np.empty(0, dtype=np.int64), np.empty((0, 3))
+    stamps = np.frombuffer(track_stamps, dtype=np.int64)
+    order = np.argsort(stamps, kind="stable")
+    stamps, poses = stamps[order], np.frombuffer(track_poses).reshape(-1, 3)[order]
     offset = _param_number(path, summary.params, "robot_frontlaser_offset")
     rear = _param_number(path, summary.params, "robot_rearlaser_offset")
     front = Pose2D(offset, 0.0, 0.0)
-    placed: list[tuple[CarmenScan, Pose2D]] = []
-    for record in scans:
-        if record.sensor == "rear" and (offset != 0.0 or rear != 0.0):
-            # one laser frame per log: a rear scan fits it only when both lasers sit at the
-            # robot's centre
-            summary.skipped["RLASER (laser offsets not zero)"] += 1
-            continue
-        if record.laser_pose is not None:
-            lp = record.laser_pose
-            c, s = math.cos(lp.theta), math.sin(lp.theta)
-            robot = Pose2D(lp.x - c * offset, lp.y - s * offset, lp.theta)
-        else:
-            robot = _interpolate(stamps, poses, record.stamp_ns)
-            if robot is None:
+
+    def placed_scans(count_skipped: bool) -> Iterator[tuple[CarmenScan, Pose2D]]:
+        """Scans with their robot pose, in time order: real logs have a few lines out of
+        order, so scans pass through a bounded reorder buffer; one later than that is
+        skipped (and counted)."""
+        buffer: list[tuple[int, int, CarmenScan, Pose2D]] = []
+        last = -1
+        for k, (record, robot) in enumerate(posed(count_skipped)):
+            heapq.heappush(buffer, (record.stamp_ns, k, record, robot))
+            while len(buffer) > _REORDER:
+                stamp, _, scan, pose = heapq.heappop(buffer)
+                if stamp < last:
+                    if count_skipped:
+                        summary.skipped["scan out of time order"] += 1
+                    continue
+                last = stamp
+                yield scan, pose
+        for stamp, _, scan, pose in sorted(buffer):
+            if stamp >= last:
+                yield scan, pose
+            elif count_skipped:
+                summary.skipped["scan out of time order"] += 1
+
+    def runs(count_skipped: bool) -> Iterator[list[tuple[CarmenScan, Pose2D]]]:
+        """Placed scans in time order, in runs of one shape (at most _REORDER each)."""
+        run: list[tuple[CarmenScan, Pose2D]] = []
+        for record, robot in placed_scans(count_skipped):
+            if run and (_shape(run[0][0]) != _shape(record) or len(run) == _REORDER):
+                yield run
+                run = []
+            run.append((record, robot))
+        if run:
+            yield run
+
+    def posed(count_skipped: bool) -> Iterator[tuple[CarmenScan, Pose2D]]:
+        for record in parse_carmen(path, math.inf, CarmenSummary()):
+            if not isinstance(record, CarmenScan):
                 continue
-        placed.append((record, robot))
-    if not placed:
-        raise LogError(f"{path}: no scan has a pose (no FLASER/ROBOTLASER1 pose, no ODOM)")
-    placed.sort(key=lambda sr: sr[0].stamp_ns)
-    groups: dict[tuple, list[tuple[CarmenScan, Pose2D]]] = {}
-    for record, robot in placed:
-        groups.setdefault(_shape(record), []).append((record, robot))
+            if record.sensor == "rear" and (offset != 0.0 or rear != 0.0):
+                # one laser frame per log: a rear scan fits it only when both lasers sit at
+                # the robot's centre
+                if count_skipped:
+                    summary.skipped["RLASER (laser offsets not zero)"] += 1
+                continue
+            if record.laser_pose is not None:
+                lp = record.laser_pose
+                c, s = math.cos(lp.theta), math.sin(lp.theta)
+                robot = Pose2D(lp.x - c * offset, lp.y - s * offset, lp.theta)
+            else:
+                robot = _interpolate(stamps, poses, record.stamp_ns)
+                if robot is None:
+                    continue
+            yield record, robot
+
     lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
-    for (_, angle_min, increment, own_limit), members in groups.items():
+    placed, first_stamp = 0, None
+    for run in runs(count_skipped=True):
+        _, angle_min, increment, own_limit = _shape(run[0][0])
         limit = min(own_limit, max_range)
-        ranges = np.array([r.ranges for r, _ in members])
-        robots = np.array([tuple(p) for _, p in members])
+        ranges = np.array([r.ranges for r, _ in run])
+        robots = np.array([tuple(p) for _, p in run])
         laser = robots + np.stack([offset * np.cos(robots[:, 2]), offset * np.sin(robots[:, 2]),
                                    np.zeros(len(robots))], 1)
         ok = np.isfinite(ranges) & (ranges < limit)
@@ -468,18 +494,19 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
         ys = np.where(ok, laser[:, 1:2] + ranges * np.sin(a), laser[:, 1:2])
         lo[:] = np.minimum(lo, [xs.min(), ys.min()])
         hi[:] = np.maximum(hi, [xs.max(), ys.max()])
+        placed += len(run)
+        first_stamp = run[0][0].stamp_ns if first_stamp is None else first_stamp
+    if not placed:
+        raise LogError(f"{path}: no scan has a pose (no FLASER/ROBOTLASER1 pose, no ODOM)")
     bounds = [float(lo[0] - margin), float(lo[1] - margin), float(hi[0] + margin),
               float(hi[1] + margin)]
     meta = {"source": "carmen", "source_file": path.name, "world_bounds": bounds,
             "laser": {"mount": [offset, 0.0, 0.0], "max_range": max_range, "frame_id": "laser"},
             "carmen_params": summary.params}
+    written = 0
     with LogWriter(output, meta, laser_mount=front) as log:
-        log.write_static_tf(placed[0][0].stamp_ns, map_to_odom=True)
-        run: list[tuple[CarmenScan, Pose2D]] = []
-        for k, item in enumerate([*placed, None]):
-            if item is not None and (not run or _shape(run[0][0]) == _shape(item[0])):
-                run.append(item)
-                continue
+        log.write_static_tf(first_stamp, map_to_odom=True)
+        for run in runs(count_skipped=False):
             first = run[0][0]
             limit = min(first.max_range, max_range)
             ranges = np.array([r.ranges for r, _ in run])
@@ -489,9 +516,9 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
                 np.where(ranges >= limit, np.inf, ranges), np.empty((len(run), 0)),
                 Scan(0, np.empty(0), first.angle_min, first.angle_increment, 0.0, limit,
                      "laser"), None))
-            run = [item] if item is not None else []
+            written += len(run)
             if progress is not None:
-                progress(k / len(placed))
+                progress(written / placed)
     return summary
 
 
