@@ -55,10 +55,6 @@ def is_special(path: Path) -> bool:
     return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
 
 
-def _parent(target: Path) -> Path:
-    return target.parent if str(target.parent) else Path(".")
-
-
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -72,7 +68,7 @@ def _alive(pid: int) -> bool:
 def remove_stale_partials(target: Path) -> list[Path]:
     """Remove the partials of ``target`` left by processes that no longer run."""
     removed = []
-    for path in _parent(target).glob(f".{target.name}.{_TAG}-*-*.partial"):
+    for path in target.parent.glob(f".{target.name}.{_TAG}-*-*.partial"):
         try:
             pid = int(path.name[len(target.name) + len(_TAG) + 3:].split("-", 1)[0])
         except ValueError:
@@ -93,7 +89,7 @@ def _prefix(target: Path) -> str:
 def temp_file(target: Path) -> tuple[int, Path]:
     """An open file descriptor and the path of a new hidden file beside ``target``."""
     remove_stale_partials(target)
-    fd, tmp = tempfile.mkstemp(prefix=_prefix(target), suffix=".partial", dir=_parent(target))
+    fd, tmp = tempfile.mkstemp(prefix=_prefix(target), suffix=".partial", dir=target.parent)
     try:
         os.chmod(tmp, 0o666 & ~umask())
     except OSError:
@@ -106,7 +102,7 @@ def temp_file(target: Path) -> tuple[int, Path]:
 def temp_dir(target: Path) -> Path:
     """A new hidden directory beside ``target``."""
     remove_stale_partials(target)
-    tmp = Path(tempfile.mkdtemp(prefix=_prefix(target), suffix=".partial", dir=_parent(target)))
+    tmp = Path(tempfile.mkdtemp(prefix=_prefix(target), suffix=".partial", dir=target.parent))
     tmp.chmod(0o777 & ~umask())
     return tmp
 
@@ -139,7 +135,7 @@ def writer_lock(target: Path) -> Iterator[None]:
     the name no longer points at its file, and is refused too)."""
     import fcntl
 
-    lock = _parent(target) / f".{target.name}.{_TAG}.lock"
+    lock = target.parent / f".{target.name}.{_TAG}.lock"
     fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~umask())
     try:
         try:

@@ -25,7 +25,7 @@ from typing import Any
 
 from .atomic import exchange, temp_dir, writer_lock
 from .errors import PafartError
-from .inputs import regular_file
+from .inputs import finite_number, is_box, regular_file
 
 __all__ = [
     "BUNDLE_FILES",
@@ -220,17 +220,12 @@ def _read_csv(path: Path, numeric: tuple[str, ...] = ()) -> list[dict[str, Any]]
             parsed = {k: _parse(v) for k, v in row.items()}
             for k in numeric:
                 v = parsed.get(k)
-                if k in parsed and not _is_number_or_nan(v):
+                if k in parsed and not (finite_number(v) or
+                                        (isinstance(v, float) and math.isnan(v))):  # empty
                     raise BundleError(f"{path}: line {line}: {k} must be a number, got "
                                       f"{str(v)[:30]!r}")
             rows.append(parsed)
         return rows
-
-
-def _is_number_or_nan(v: Any) -> bool:
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        return False
-    return abs(v) <= 2**63 if isinstance(v, int) else not math.isinf(v)
 
 
 def _read_json(path: Path) -> Any:
@@ -247,7 +242,7 @@ def _read_json(path: Path) -> Any:
 def _summary_value(value: Any, key: str, path: Path) -> float:
     if value is None:
         return float("nan")
-    if not _is_number_or_nan(value) or math.isnan(value):
+    if not finite_number(value):
         raise BundleError(f"{path}: {key} must be a finite number or null, got "
                           f"{str(value)[:30]}")
     return value
@@ -274,9 +269,7 @@ def read_bundle(path: str | Path) -> Bundle:
             raise BundleError(f"{path / 'info.json'}: {key} must be "
                               f"{' or '.join(k.__name__ for k in kinds)}")
     bounds = info.get("world_bounds")
-    if bounds is not None and not (len(bounds) == 4 and all(
-            _is_number_or_nan(v) and not math.isnan(v) for v in bounds)
-            and bounds[0] < bounds[2] and bounds[1] < bounds[3]):
+    if bounds is not None and not is_box(bounds):
         raise BundleError(f"{path / 'info.json'}: world_bounds must be a box x0, y0, x1, y1")
     summary = {k: _summary_value(v, k, path / "summary.json") for k, v in summary.items()}
     try:

@@ -3,13 +3,29 @@ device would block forever or never end, so those are refused before anything is
 
 from __future__ import annotations
 
+import math
 import os
 import stat
 from pathlib import Path
+from typing import Any
 
 from .errors import PafartError
 
-__all__ = ["regular_file"]
+__all__ = ["finite_number", "is_box", "regular_file"]
+
+
+def finite_number(value: Any) -> bool:
+    """A JSON number a float can hold: not a bool, not NaN or infinite, not a 400-digit
+    integer (on which ``math.isfinite`` itself raises)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    return abs(value) <= 2**63 if isinstance(value, int) else math.isfinite(value)
+
+
+def is_box(value: Any) -> bool:
+    """Four finite numbers x0, y0, x1, y1 with x0 < x1 and y0 < y1."""
+    return isinstance(value, list | tuple) and len(value) == 4 \
+        and all(finite_number(v) for v in value) and value[0] < value[2] and value[1] < value[3]
 
 
 def regular_file(path: str | Path, error: type[PafartError], directory_ok: bool = False

@@ -49,6 +49,8 @@ BAD_METADATA = {
     "world_bounds nan": {"world_bounds": [0, 0, math.nan, 3]},
     "world_bounds inverted": {"world_bounds": [3, 3, 0, 0]},
     "world_bounds strings": {"world_bounds": ["0", "0", "3", "3"]},
+    "world_bounds huge integer": {"world_bounds": [0, 0, 10**400, 3]},
+    "robot_radius huge integer": {"robot_radius": 10**400},
     "laser text": {"laser": "x"},
     "mount short": {"laser": {"mount": [0]}},
     "robot_radius text": {"robot_radius": "big"},

@@ -4,11 +4,11 @@ metadata record (at open) and each event. A log is outside input: one bad value 
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
 from ..errors import LogError
+from ..inputs import finite_number, is_box
 
 __all__ = ["check_event", "check_metadata"]
 
@@ -16,13 +16,8 @@ _MAX_SPAN_M = 1e6  # a world wider than 1000 km is a unit error, not a building
 _MAX_TRIALS = 1_000_000
 
 
-def _number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) \
-        and math.isfinite(value)
-
-
 def _numbers(value: Any, n: int) -> bool:
-    return isinstance(value, list) and len(value) == n and all(_number(v) for v in value)
+    return isinstance(value, list) and len(value) == n and all(finite_number(v) for v in value)
 
 
 def _fail(path: Path, where: str, problem: str) -> LogError:
@@ -44,7 +39,7 @@ def check_metadata(meta: dict[str, Any], path: Path) -> dict[str, Any]:
         if max(x1 - x0, y1 - y0) > _MAX_SPAN_M:
             raise _fail(path, f"{where} world_bounds", f"spans more than {_MAX_SPAN_M:g} m")
     radius = meta.get("robot_radius")
-    if radius is not None and not (_number(radius) and 0 < radius <= 100):
+    if radius is not None and not (finite_number(radius) and 0 < radius <= 100):
         raise _fail(path, f"{where} robot_radius", f"must be a number in (0, 100] m, got "
                     f"{str(radius)[:40]}")
     for sensor in ("laser", "ir"):
@@ -55,7 +50,7 @@ def check_metadata(meta: dict[str, Any], path: Path) -> dict[str, Any]:
             raise _fail(path, f"{where} {sensor}", f"must be a JSON object, got {str(spec)[:40]}")
         if "mount" in spec and not _numbers(spec["mount"], 3):
             raise _fail(path, f"{where} {sensor}.mount", "must be 3 finite numbers (x, y, yaw)")
-        if "max_range" in spec and not (_number(spec["max_range"]) and spec["max_range"] > 0):
+        if "max_range" in spec and not (finite_number(spec["max_range"]) and spec["max_range"] > 0):
             raise _fail(path, f"{where} {sensor}.max_range", "must be a positive number")
     trials = meta.get("trials")
     if trials is not None and not (isinstance(trials, list)
@@ -84,13 +79,12 @@ def check_event(kind: Any, data: Any, stamp_ns: int, path: Path) -> None:
         if data.get("start") is not None and not _numbers(data["start"], 3):
             raise _fail(path, where, "'start' must be 3 finite numbers")
         goal = data.get("goal")
-        if goal is not None and not (_numbers(goal, 4) and goal[0] < goal[2]
-                                     and goal[1] < goal[3]):
+        if goal is not None and not is_box(goal):
             raise _fail(path, where, "'goal' must be a box x0, y0, x1, y1")
     elif kind == "trial_end":
         for key in ("t_start", "t_end", "path_length", "stuck_count", "real_aims",
                     "predictive_aims", "splits", "merges"):
-            if data.get(key) is not None and not _number(data[key]):
+            if data.get(key) is not None and not finite_number(data[key]):
                 raise _fail(path, where, f"'{key}' must be a finite number")
         if data.get("success") is not None and not isinstance(data["success"], bool):
             raise _fail(path, where, "'success' must be true or false")
