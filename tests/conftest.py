@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -19,3 +20,19 @@ def smoke_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("logs") / "smoke.mcap"
     record(SCENARIOS["smoke"], path)
     return path
+
+
+# The CLI as a separate process, as a user runs it (signals, FIFOs, first-run compiles).
+PAFART = [sys.executable, "-c", "from cli.main import main; main()"]
+
+
+def error_lines(stderr: str) -> list[str]:
+    """stderr's lines, less blanks and the one-time "compiling numba kernels" notice."""
+    return [ln for ln in stderr.splitlines() if ln.strip() and "compiling numba kernels" not in ln]
+
+
+def one_error_line(result) -> str:
+    """The single error line of a CliRunner result (no traceback anywhere)."""
+    lines = error_lines(result.stderr)
+    assert len(lines) == 1 and "Traceback" not in result.output, result.output
+    return lines[0]

@@ -7,24 +7,15 @@ import json
 import math
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from conftest import PAFART, error_lines, one_error_line
 
 from cli.main import cli
 from pafart_tools.logio import LogWriter, open_log
 from pafart_tools.types import Event, Pose2D
-
-PAFART = [sys.executable, "-c", "from cli.main import main; main()"]
-
-
-def _one_line(result) -> str:
-    lines = [ln for ln in result.stderr.splitlines() if ln.strip()
-             and "compiling numba kernels" not in ln]
-    assert len(lines) == 1 and "Traceback" not in result.output, result.output
-    return lines[0]
 
 
 def _rewrite(smoke: Path, out: Path, metadata: dict | None = None,
@@ -77,7 +68,7 @@ def test_malformed_logs_one_line_exit_2(smoke_log: Path, tmp_path: Path, case: s
     args = [command, str(log)] + (["-o", str(tmp_path / "b")] if command == "replay" else [])
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 2, result.output
-    assert "bad.mcap" in _one_line(result)
+    assert "bad.mcap" in one_error_line(result)
     assert not (tmp_path / "b").exists()
 
 
@@ -98,7 +89,7 @@ def test_scenarios_out_of_range_are_refused(tmp_path: Path, text: str, says: str
     scenario = tmp_path / "s.toml"
     scenario.write_text(text)
     result = CliRunner().invoke(cli, ["record", str(scenario), "-o", str(tmp_path / "o.mcap")])
-    assert result.exit_code == 2 and says in _one_line(result), result.output
+    assert result.exit_code == 2 and says in one_error_line(result), result.output
     assert not (tmp_path / "o.mcap").exists()
 
 
@@ -111,7 +102,7 @@ def test_scenarios_out_of_range_are_refused(tmp_path: Path, text: str, says: str
 def test_options_are_range_checked(smoke_log: Path, tmp_path: Path, args, says: str) -> None:
     result = CliRunner().invoke(cli, ["replay", str(smoke_log), "-o", str(tmp_path / "b"),
                                       *args])
-    assert result.exit_code == 2 and says in _one_line(result)
+    assert result.exit_code == 2 and says in one_error_line(result)
 
 
 @pytest.mark.parametrize("command", [
@@ -127,7 +118,7 @@ def test_a_fifo_as_input_is_refused_not_waited_on(tmp_path: Path, command: list[
     args = [a.format(fifo=fifo, tmp=tmp_path) for a in command]
     out = subprocess.run(PAFART + args, capture_output=True, text=True, timeout=60, check=False)
     assert out.returncode == 2, out.stderr
-    lines = [ln for ln in out.stderr.splitlines() if ln.strip() and "compiling" not in ln]
+    lines = error_lines(out.stderr)
     assert len(lines) == 1 and "input.fifo" in lines[0] and "FIFO" in lines[0], out.stderr
 
 

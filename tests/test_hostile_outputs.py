@@ -8,30 +8,23 @@ import os
 import signal
 import stat
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from conftest import PAFART, error_lines, one_error_line
 
 from cli.main import cli
 from pafart_tools.atomic import exchange, remove_stale_partials, writer_lock
 from pafart_tools.logio import writer as writer_module
-
-PAFART = [sys.executable, "-c", "from cli.main import main; main()"]
 
 
 def _partials(directory: Path) -> list[Path]:
     return [p for p in directory.iterdir() if p.name.endswith(".partial")]
 
 
-def _one_line(result) -> str:
-    lines = [ln for ln in result.stderr.splitlines() if ln.strip()
-             and "compiling numba kernels" not in ln]
-    assert len(lines) == 1 and "Traceback" not in result.output, result.output
-    return lines[0]
 
 
 def test_dev_null_is_written_through_not_replaced() -> None:
@@ -61,10 +54,10 @@ def test_a_directory_that_is_no_bundle_is_never_replaced(smoke_log: Path, tmp_pa
     mine.mkdir()
     (mine / "thesis.tex").write_text("precious")
     result = CliRunner().invoke(cli, ["replay", str(smoke_log), "-o", str(mine)])
-    assert result.exit_code == 2 and "holds no bundle" in _one_line(result)
+    assert result.exit_code == 2 and "holds no bundle" in one_error_line(result)
     assert (mine / "thesis.tex").read_text() == "precious"
     result = CliRunner().invoke(cli, ["record", "smoke", "-o", str(mine)])
-    assert result.exit_code == 2 and "is a directory" in _one_line(result)
+    assert result.exit_code == 2 and "is a directory" in one_error_line(result)
 
 
 class _FullDisk:
@@ -93,7 +86,7 @@ def test_a_full_disk_keeps_the_old_file_and_leaves_nothing(tmp_path: Path, room:
                                                                                room))
     result = CliRunner().invoke(cli, ["record", "exp2-object-removed", "-o", str(target)])
     assert result.exit_code == 2
-    assert "No space left on device" in _one_line(result)
+    assert "No space left on device" in one_error_line(result)
     assert target.read_bytes() == b"the old log" and not _partials(tmp_path)
 
 
@@ -116,8 +109,7 @@ def test_signals_clean_up_and_say_so(tmp_path: Path, signum: int, status: int) -
     process.send_signal(signum)
     _, err = process.communicate(timeout=60)
     assert process.returncode == status, err
-    lines = [ln for ln in err.splitlines() if ln.strip() and "compiling" not in ln]
-    assert len(lines) == 1 and "Traceback" not in err, err
+    assert len(error_lines(err)) == 1 and "Traceback" not in err, err
     assert not _partials(tmp_path) and not (tmp_path / "log.mcap").exists()
 
 
@@ -135,7 +127,7 @@ def test_a_second_concurrent_writer_is_refused(smoke_log: Path, tmp_path: Path) 
     target = tmp_path / "bundle"
     with writer_lock(target):
         result = CliRunner().invoke(cli, ["replay", str(smoke_log), "-o", str(target)])
-    assert result.exit_code == 2 and "another pafart is writing" in _one_line(result)
+    assert result.exit_code == 2 and "another pafart is writing" in one_error_line(result)
     assert not target.exists() and not _partials(tmp_path)
     assert CliRunner().invoke(cli, ["replay", str(smoke_log), "-o", str(target)]).exit_code == 0
 

@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+from conftest import PAFART
+
 import pafart_tools
 
 PACKAGE = Path(pafart_tools.__file__).parent
@@ -52,8 +54,7 @@ def test_numba_imported_first_still_caches_outside_the_package(tmp_path: Path) -
 
 def test_first_run_says_it_compiles_once(tmp_path: Path) -> None:
     env = {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    command = [sys.executable, "-c", "from cli.main import main; main()", "record", "smoke",
-               "-o", "s.mcap"]
+    command = [*PAFART, "record", "smoke", "-o", "s.mcap"]
     first = _run(command, env, tmp_path)
     assert first.stderr.count("compiling numba kernels") == 1, first.stderr
     second = _run(command, env, tmp_path)
