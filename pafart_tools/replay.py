@@ -187,7 +187,7 @@ class _Run:
         self.scans = 0
         self.map_seconds = 0.0
         self.events: dict[str, int] = {}
-        self.last_step: Step | None = None
+        self.trial_evaluations: dict[int, dict[str, Any]] = {}  # trial -> its end's row
         self.has_truth = False
         self.stamp = 0
         self.plan_eval = plan_eval
@@ -215,7 +215,7 @@ class _Run:
                 optimal = row_of_trial.get("optimal_length")
                 if optimal and row_of_trial.get("path_length") is not None:
                     row_of_trial["ratio"] = row_of_trial["path_length"] / optimal
-                row_of_trial["_evaluation"] = self.evaluate(record.stamp_ns, "trial_end")
+                self.trial_evaluations[self.trial] = self.evaluate(record.stamp_ns, "trial_end")
         elif isinstance(record, Step):
             self.step(record)
 
@@ -256,7 +256,6 @@ class _Run:
             self.events[event.kind] = self.events.get(event.kind, 0) + 1
         self.map_seconds += time.perf_counter() - start
         self.scans += 1
-        self.last_step = step
         self.stamp = step.stamp_ns
         if step.truth is not None:
             self.truth.observe(step.laser, sensor_pose(step.truth, self.learner.laser_mount))
@@ -303,8 +302,8 @@ class _Run:
         """One row per trial, with the metrics of the evaluation at its end."""
         rows = []
         for k in sorted(self.trials):
-            row = {c: v for c, v in self.trials[k].items() if c != "_evaluation"}
-            evaluation = self.trials[k].get("_evaluation")
+            row = dict(self.trials[k])
+            evaluation = self.trial_evaluations.get(k)
             if evaluation is not None:
                 row.update({c: evaluation[c] for c in METRIC_COLUMNS})
             rows.append(row)
