@@ -268,12 +268,14 @@ _CARMEN_WORDS = re.compile(rb"^(#|PARAM |ODOM |FLASER |RLASER |ROBOTLASER|RAWLAS
 _SNIFF_BYTES = 256 * 1024
 
 
-def _sniff(path: Path) -> None:
+def _sniff(path: Path) -> bool:
     """Refuse early what is not CARMEN text: binary data, or a beginning with no CARMEN line
-    (a 100 MB random file used to be read and split whole before it was refused)."""
+    (a 100 MB random file used to be read and split whole before it was refused). Returns
+    whether the file is gzipped."""
     with open(path, "rb") as f:
         head = f.read(_SNIFF_BYTES)
-    if head[:2] == b"\x1f\x8b":
+    gz = head[:2] == b"\x1f\x8b"
+    if gz:
         try:
             head = zlib.decompressobj(16 + zlib.MAX_WBITS).decompress(head, _SNIFF_BYTES)
         except zlib.error as exc:
@@ -281,6 +283,7 @@ def _sniff(path: Path) -> None:
     if b"\x00" in head or (head and not _CARMEN_WORDS.search(head)):
         raise LogError(f"{path}: not CARMEN text (no FLASER, ROBOTLASER1, RAWLASER, ODOM or "
                        f"PARAM line in its first {_SNIFF_BYTES >> 10} kB)")
+    return gz
 
 
 _BLOCK_LINES = 4096  # lines parsed together: the numba number scan runs per block
@@ -292,9 +295,7 @@ def _line_blocks(path: Path) -> Iterator[tuple[int, list[str]]]:
     log (a gzipped log is decompressed as it is read)."""
     try:
         regular_file(path, LogError)
-        _sniff(path)
-        with open(path, "rb") as probe:
-            gz = probe.read(2) == b"\x1f\x8b"
+        gz = _sniff(path)
         with (gzip.open(path, "rb") if gz else open(path, "rb")) as f:
             first, block = 1, []
             for raw in f:
