@@ -1,0 +1,86 @@
+#!/usr/bin/env bash
+# Mutation testing of the core with mutmut (slow, not in CI).
+#
+#   bash bench/mutation.sh [fart|perception|metrics|minimax ...]   (default: all four)
+#   bash bench/mutation.sh --results                              (the table and the survivors)
+#
+# Why mutmut 2 and not 3: mutmut 3 skips every decorated function, and the kernels that matter
+# here are @njit; mutmut 2 rewrites the whole file, so numba compiles the mutant like any source.
+# The work happens in a copy of the committed tree under $PAFART_MUTATION_DIR (default
+# ~/.cache/pafart-tools/mutation) with its own venv; the working tree is never touched. The
+# mutmut cache is kept there, so a run that is stopped resumes where it was (mutants are keyed
+# by their line's text: a changed line is tested again, the rest are not).
+set -euo pipefail
+
+repo=$(cd "$(dirname "$0")/.." && pwd)
+work=${PAFART_MUTATION_DIR:-$HOME/.cache/pafart-tools/mutation}
+tree=$work/tree
+venv=$work/venv
+
+declare -A source=(
+    [fart]=pafart_tools/fart.py
+    [perception]=pafart_tools/perception.py
+    [metrics]=pafart_tools/metrics.py
+    [minimax]=pafart_tools/planning/minimax.py
+)
+# The tests that exercise each module; -x stops at the first failure, which is all mutmut needs.
+declare -A tests=(
+    [fart]="tests/test_fart.py"
+    [perception]="tests/test_perception.py tests/test_perception_near_walls.py tests/test_clockwise_scans.py tests/test_prediction_metrics.py"
+    [metrics]="tests/test_metrics.py tests/test_prediction_metrics.py tests/test_clockwise_scans.py"
+    [minimax]="tests/test_planning.py"
+)
+
+summary() {
+    "$venv/bin/python" - "$tree/.mutmut-cache" <<'EOF'
+import sqlite3, sys
+import pandas as pd
+db = sqlite3.connect(sys.argv[1])
+rows = pd.read_sql_query(
+    "select SourceFile.filename as file, Line.line_number + 1 as line, Mutant.status as status "
+    "from Mutant join Line on Mutant.line = Line.id join SourceFile on Line.sourcefile = SourceFile.id",
+    db)
+table = rows.pivot_table(index="file", columns="status", values="line", aggfunc="count", fill_value=0)
+print(table.to_string())
+survived = rows[rows.status.isin(["bad_survived", "bad_timeout", "ok_suspicious"])]
+if len(survived):
+    print("\nsurvivors (file: lines):")
+    for file, group in survived.groupby("file"):
+        print(f"  {file}: {', '.join(str(n) for n in sorted(set(group.line)))}")
+EOF
+}
+
+if [[ ${1:-} == --results ]]; then
+    summary
+    exit 0
+fi
+
+modules=("$@")
+[[ ${#modules[@]} -gt 0 ]] || modules=(perception fart minimax metrics)
+for module in "${modules[@]}"; do
+    [[ -n ${source[$module]:-} ]] || { echo "mutation.sh: unknown module '$module' (fart, perception, metrics, minimax)" >&2; exit 2; }
+done
+
+mkdir -p "$work"
+if [[ ! -x $venv/bin/python ]]; then
+    python3 -m venv "$venv"
+fi
+# A fresh copy of HEAD; the mutmut cache from earlier runs is carried over.
+cache=$work/mutmut-cache
+[[ -f $tree/.mutmut-cache ]] && cp "$tree/.mutmut-cache" "$cache"
+rm -rf "$tree"
+mkdir -p "$tree"
+git -C "$repo" archive HEAD | tar -x -C "$tree"
+[[ -f $cache ]] && cp "$cache" "$tree/.mutmut-cache"
+"$venv/bin/pip" install -q -e "$tree[test]" 'mutmut>=2.5,<3'
+
+cd "$tree"
+export NUMBA_CACHE_DIR=$work/numba
+for module in "${modules[@]}"; do
+    echo "== mutmut on ${source[$module]} (tests: ${tests[$module]})"
+    # mutmut exits non-zero when mutants survive; the table below says how many.
+    "$venv/bin/mutmut" run --paths-to-mutate "${source[$module]}" --tests-dir tests \
+        --runner "$venv/bin/python -m pytest -x -q -p no:cacheprovider ${tests[$module]}" \
+        --test-time-base 120 --no-progress || true
+done
+summary
