@@ -29,14 +29,14 @@ CHILD = """
 import json, sys, time
 from pafart_tools.replay import replay
 from pafart_tools.logio import open_log
-from pafart_tools.mapping import MapLearner
+from pafart_tools.models import create_model
 log, out, model = sys.argv[1:4]
 replay(log, out + ".warm", model=model)          # numba cache and imports
 result = replay(log, out, model=model)
 with open_log(log) as reader:                    # mapping alone, on steps already in memory
     steps = list(reader.steps())
     bounds = reader.metadata["world_bounds"]
-learner = MapLearner(model, bounds)
+learner = create_model(model, bounds)
 start = time.perf_counter()
 for step in steps:
     learner.update(step, step.odom)
@@ -58,7 +58,7 @@ def _log(path: Path, repeat: int) -> int:
 STAGES = """
 import json, sys, time
 from pafart_tools.logio import open_log
-from pafart_tools.mapping import MapLearner
+from pafart_tools.models import create_model
 from pafart_tools.metrics import GroundTruth
 from pafart_tools.replay import replay
 from pafart_tools.types import Step, WorldUpdate
@@ -84,7 +84,7 @@ def read():
             pass
 
 def mapping():
-    learner = MapLearner("pafartna", bounds)
+    learner = create_model("pafartna", bounds)
     for step in steps:
         learner.update(step, step.odom)
 

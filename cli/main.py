@@ -36,11 +36,12 @@ def _terminate(signum, frame) -> None:
 _COMMANDS = {
     "record": ("record", "record_command"),
     "import": ("importing", "import_group"),
-    "info": ("record", "info_command"),
+    "info": ("info", "info_command"),
     "replay": ("replay", "replay_command"),
     "report": ("report", "report_command"),
-    "compare": ("report", "compare_command"),
-    "demo": ("report", "demo_command"),
+    "compare": ("compare", "compare_command"),
+    "demo": ("demo", "demo_command"),
+    "models": ("models", "models_command"),
     "recover": ("recover", "recover_command"),
 }
 

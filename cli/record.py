@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import click
 
-from pafart_tools.logio.describe import describe_log
+from pafart_tools.models import available_models
 from pafart_tools.record import record
 from pafart_tools.settings import apply_settings
 from pafart_tools.sim import load_scenario
@@ -21,9 +20,9 @@ from .progress import progress_bar
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="Log to write (MCAP); written atomically.")
 @click.option("--seed", type=int, default=None, help="Override the scenario's seed.")
-@click.option("--model", type=click.Choice(["pafartna", "fartna"]), default=None,
-              help="Goal mode: the online map learner (default: the scenario's [navigation] "
-                   "model, else pafartna).")
+@click.option("--model", type=click.Choice(available_models()), default=None,
+              help="Goal mode: the online map model (default: the scenario's [navigation] "
+                   "model, else pafartna; `pafart models` lists them).")
 @click.option("--set", "settings", multiple=True, metavar="NAME=VALUE",
               help="Goal mode: set a [navigation] parameter, e.g. --set sbg=0.9 (repeatable): "
                    "model, sbg, min_cell_size, potf_max_runs, unit_cost, max_aims, "
@@ -47,46 +46,3 @@ def record_command(scenario: str, output: Path, seed: int | None, model: str | N
         f"scans in {len(sc.trials)} trial(s), {summary.changes} world change(s), "
         f"{summary.stuck} stuck event(s)."
     )
-
-
-@click.command("info")
-@click.argument("log", type=click.Path(exists=True, dir_okay=False, path_type=Path))
-@click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
-def info_command(log: Path, as_json: bool) -> None:
-    """Describe LOG: format, duration, topics, metadata, trials and world changes."""
-    d = describe_log(log)
-    if as_json:
-        click.echo(json.dumps({
-            "path": str(d.path), "format_version": d.format_version,
-            "duration_s": d.duration_s,
-            "topics": [{"topic": t.topic, "type": t.type, "count": t.count,
-                        "rate_hz": d.rate_hz(t)} for t in d.topics],
-            "metadata": d.metadata, "trials": d.trials, "changes": d.changes,
-        }, indent=2))
-        return
-    click.echo(f"{d.path}  (log format {d.format_version}, {d.duration_s:.1f} s)")
-    click.echo("\ntopics:")
-    width = max((len(t.topic) for t in d.topics), default=5)
-    for t in d.topics:
-        click.echo(f"  {t.topic:<{width}}  {t.type:<38} {t.count:>8} msgs  "
-                   f"{d.rate_hz(t):7.2f} Hz")
-    click.echo("\nmetadata:")
-    for key, value in d.metadata.items():
-        if key == "trials":
-            continue
-        text = value if isinstance(value, str) else json.dumps(value)
-        click.echo(f"  {key}: {text if len(text) <= 90 else text[:87] + '...'}")
-    if d.trials:
-        click.echo("\ntrials:")
-        for t in d.trials:
-            click.echo(f"  {t.get('trial')}: {t.get('t_start', 0):8.1f} s - "
-                       f"{t.get('t_end', float('nan')):8.1f} s  path "
-                       f"{t.get('path_length', float('nan')):6.2f} m  stuck "
-                       f"{t.get('stuck_count', 0)}  {'ok' if t.get('success') else 'FAILED'}")
-    if d.changes:
-        click.echo("\nworld changes:")
-        for ch in d.changes:
-            parts = [f"remove {', '.join(ch['removed'])}"] if ch.get("removed") else []
-            if ch.get("added"):
-                parts.append(f"add {', '.join(ch['added'])}")
-            click.echo(f"  {ch['t']:8.1f} s  {'; '.join(parts)}")

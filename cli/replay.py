@@ -7,8 +7,9 @@ from pathlib import Path
 
 import click
 
-from pafart_tools.mapping import MODELS, parse_settings
+from pafart_tools.models import available_models
 from pafart_tools.replay import replay
+from pafart_tools.settings import split_settings
 
 from .progress import fraction_bar
 
@@ -31,10 +32,13 @@ def format_value(value: float) -> str:
 @click.argument("log", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True,
               help="Bundle directory to write (replaced atomically).")
-@click.option("--model", type=click.Choice(MODELS), default="pafartna", show_default=True,
-              help="pafartna (with removal perception), fartna (without) or grid (OctoMap-like).")
+@click.option("--model", type=click.Choice(available_models()), default="pafartna",
+              show_default=True,
+              help="Map model: pafartna (with removal perception), fartna (without), grid "
+                   "(OctoMap-like) or an installed one (`pafart models` lists them).")
 @click.option("--set", "settings", multiple=True, metavar="NAME=VALUE",
-              help="Set a learner parameter, e.g. --set max_far_size=0.4 (repeatable).")
+              help="Set a parameter of the model, e.g. --set max_far_size=0.4 (repeatable; "
+                   "`pafart models` lists them).")
 @click.option("--pose", type=click.Choice(["odom", "truth"]), default="odom", show_default=True,
               help="Robot pose to map with: the odometry or the simulator's true pose.")
 @click.option("--every", type=float, default=1.0, show_default=True,
@@ -47,12 +51,11 @@ def replay_command(log: Path, output: Path, model: str, settings: tuple[str, ...
     """Replay LOG through a map learner and write a results bundle.
 
     The bundle holds info.json, summary.json (one number per metric), timeseries.csv,
-    trials.csv and map.mcap. Parameters: see `pafart_tools.mapping.LearnerParams`.
+    trials.csv and map.mcap.
     """
-    params = parse_settings(settings)
     with fraction_bar(f"replaying {log.name} ({model})") as progress:
-        result = replay(log, output, model=model, params=params, pose=pose, every=every,
-                        progress=progress, plan_eval=plan_eval)
+        result = replay(log, output, model=model, settings=split_settings(settings), pose=pose,
+                        every=every, progress=progress, plan_eval=plan_eval)
     click.echo(f"Wrote {result.path}")
     width = max(len(k) for k in _SHOWN)
     for key in _SHOWN:

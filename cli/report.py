@@ -1,20 +1,14 @@
-"""`pafart report`, `pafart compare` and `pafart demo`."""
+"""`pafart report`."""
 
 from __future__ import annotations
 
-import math
-import sys
 from pathlib import Path
 
 import click
 
-from pafart_tools.compare import compare_bundles, load_rules
-from pafart_tools.demo import run_demo
-from pafart_tools.mapping import MODELS
 from pafart_tools.report import build_report
 
 from .progress import progress_bar
-from .replay import format_value
 
 
 @click.command("report")
@@ -46,45 +40,3 @@ def report_command(bundles: tuple[Path, ...], output: Path, save_table: Path | N
     for table in (save_table, save_trials):
         if table:
             click.echo(f"Wrote {table}")
-
-
-@click.command("compare")
-@click.argument("base", type=click.Path(exists=True, path_type=Path))
-@click.argument("new", type=click.Path(exists=True, path_type=Path))
-@click.option("--rules", type=click.Path(exists=True, dir_okay=False, path_type=Path),
-              default=None, help="TOML rules (default: the package's compare_rules.toml).")
-def compare_command(base: Path, new: Path, rules: Path | None) -> None:
-    """Compare NEW against BASE (bundles, or directories of bundles matched by model:log).
-
-    Exit status 0 when no metric regressed beyond its tolerance, 1 when one did, 2 on bad input.
-    """
-    results = compare_bundles(base, new, load_rules(rules))
-    width = max([len(r.bundle) for r in results] + [6])
-    click.echo(f"{'bundle':<{width}}  {'metric':<24} {'base':>10} {'new':>10} {'delta':>10}  "
-               "verdict")
-    for r in results:
-        delta = "-" if math.isnan(r.delta) else f"{r.delta:+.4g}"
-        click.echo(f"{r.bundle:<{width}}  {r.metric:<24} {format_value(r.base):>10} "
-                   f"{format_value(r.new):>10} {delta:>10}  {r.verdict}")
-    bad = [r for r in results if r.verdict in ("worse", "missing")]
-    if bad:
-        names = ", ".join(sorted({f"{r.bundle} {r.metric}" for r in bad}))
-        click.echo(f"REGRESSION: {names}", err=True)
-        sys.exit(1)
-    click.echo("No regression.")
-
-
-@click.command("demo")
-@click.option("-o", "--output", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("pafart-demo"), show_default=True, help="Directory to write into.")
-def demo_command(output: Path) -> None:
-    """Record the paper's Experiment 2, replay it with pafartna, fartna and grid, and report."""
-    with progress_bar(f"demo: record, replay ({', '.join(MODELS)}), report", show_pos=True) \
-            as progress:
-        result = run_demo(output, progress=progress)
-    click.echo(f"Report: {result.html}")
-    for row in result.table:
-        click.echo(f"  {row['bundle']:<34} false_occupied_area "
-                   f"{format_value(row.get('false_occupied_area', float('nan'))):>8}  "
-                   f"phantom_fars {format_value(row.get('phantom_fars', float('nan'))):>3}  "
-                   f"rejection {format_value(row.get('rejection', float('nan')))}")

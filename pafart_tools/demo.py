@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from .mapping import MODELS
+from .models import BUILTIN_MODELS
 from .record import record
 from .replay import replay
 from .report import ReportResult, build_report
@@ -24,14 +24,14 @@ def run_demo(output: str | Path, progress: Callable[[int, int], None] | None = N
     ``progress(done, total)`` counts the stages: the recording, one replay per model, the report.
     """
     say = progress or (lambda done, total: None)
-    stages = len(MODELS) + 2
+    stages = len(BUILTIN_MODELS) + 2
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     log = output / f"{scenario}.mcap"
     say(0, stages)
     record(builtin_scenarios()[scenario], log)
     bundles = []
-    for k, model in enumerate(MODELS):
+    for k, model in enumerate(BUILTIN_MODELS):
         say(k + 1, stages)
         bundles.append(replay(log, output / f"{scenario}-{model}", model=model).path)
     say(stages - 1, stages)

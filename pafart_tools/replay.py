@@ -1,7 +1,7 @@
-"""`replay`: a log through a MapLearner, with metrics against ground truth, into a bundle.
+"""`replay`: a log through a map model, with metrics against ground truth, into a bundle.
 
     from pafart_tools.replay import replay
-    result = replay("exp2.mcap", "exp2-pafartna", model="pafartna")
+    result = replay("exp2.mcap", "exp2-pafartna", model="pafartna", settings={"max_far_size": 0.4})
     result.summary["false_occupied_area"]
 
 The log is streamed (bounded memory for any length). Metrics are evaluated every ``every``
@@ -15,8 +15,8 @@ import resource
 import subprocess
 import sys
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, is_dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,9 +27,9 @@ from .bundle import BUNDLE_FORMAT, BundleBuilder, log_reference
 from .errors import ConfigError, LogError
 from .logio import LogWriter, open_log
 from .logio import codecs as cdr
-from .mapping import MODELS, LearnerParams, MapLearner
 from .metrics import GROUND_TRUTH_METRICS, GroundTruth, beam_metrics, map_metrics
-from .perception import sensor_pose
+from .models import MapModel, create_model
+from .perception import PerceptionParams, sensor_pose
 from .planning.evaluate import evaluate_plan
 from .planning.optimal import shortest_path_length
 from .types import Event, Pose2D, Step, WorldUpdate
@@ -87,7 +87,7 @@ def replay(
     log_path: str | Path,
     output: str | Path,
     model: str = "pafartna",
-    params: LearnerParams | None = None,
+    settings: Mapping[str, Any] | None = None,
     pose: str = "odom",
     every: float = 1.0,
     gap: float | None = None,
@@ -97,21 +97,20 @@ def replay(
 ) -> ReplayResult:
     """Replay ``log_path`` with ``model`` and write the results bundle ``output``.
 
+    ``model``: any name of ``pafart_tools.models.available_models()``; ``settings``: its
+    parameters (name -> value or text), as ``--set`` gives them.
     ``pose``: "odom" (what the robot believed) or "truth" (the simulator's true pose).
     ``gap``: the security border gap of ``false_occupied_area`` (default: the robot radius).
     ``progress(fraction)`` is called as log time advances. ``plan_eval``: at each trial start,
     plan from the start to the goal on the learned map (parti-game in predictive mode) and
     report that plan's length and whether it is collision-free in the true world.
     """
-    if model not in MODELS:
-        raise ConfigError(f"unknown model {model!r}; choose one of {', '.join(MODELS)}")
     if pose not in ("odom", "truth"):
         raise ConfigError(f"--pose must be odom or truth, got {pose!r}")
     if not 0.001 <= every <= 1e6:  # NaN too
         raise ConfigError(f"--every must lie in [0.001, 1e6] seconds of log time, got {every}")
     if gap is not None and not 0 <= gap <= 100:
         raise ConfigError(f"gap must lie in [0, 100] m, got {gap}")
-    params = params or LearnerParams()
     log_path = Path(log_path)
     with open_log(log_path) as log:
         meta = log.metadata
@@ -123,7 +122,7 @@ def replay(
             raise LogError(f"{log_path}: no laser scans (/scan has no messages)")
         laser_cfg = meta.get("laser") or {}
         mount = Pose2D(*laser_cfg.get("mount", (0.0, 0.0, 0.0)))
-        learner = MapLearner(model, bounds, params, laser_mount=mount)
+        learner = create_model(model, bounds, settings, mount)
         gap = float(meta.get("robot_radius", 0.25)) if gap is None else float(gap)
         start_ns, end_ns = log.time_range_ns()
         builder = BundleBuilder(output)
@@ -131,7 +130,7 @@ def replay(
         try:
             recorder = _MapRecorder(builder.file("map.mcap"))
             run = _Run(learner, GroundTruth(tuple(bounds), tol), gap, pose, every, recorder,
-                       log_path, plan_eval)
+                       log_path, mount, plan_eval)
             wall = time.perf_counter()
             span = max(end_ns - start_ns, 1)
             for record in log.records():
@@ -149,8 +148,8 @@ def replay(
                 "scenario_name": meta.get("scenario_name"), "source": meta.get("source"),
                 "model": model, "pose": pose, "every": every, "gap": gap, "tol": tol,
                 "plan_eval": plan_eval,
-                "vigilance": None if model == "grid" else learner.vigilance,
-                "params": asdict(params), "world_bounds": bounds,
+                "vigilance": getattr(learner, "vigilance", None),
+                "params": _parameters(learner, settings), "world_bounds": bounds,
                 "python": sys.version.split()[0],
             }
             summary = run.summary(wall, (end_ns - start_ns) / 1e9)
@@ -170,13 +169,28 @@ def replay(
     return ReplayResult(path, summary, run.rows, run.trial_rows(), info)
 
 
+def _parameters(model: MapModel, settings: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Every parameter the model ran with, for info.json: its own, else what was set."""
+    params = getattr(model, "params", None)
+    if is_dataclass(params) and not isinstance(params, type):
+        return asdict(params)
+    if isinstance(params, Mapping):
+        return dict(params)
+    return dict(settings or {})
+
+
 class _Run:
     """The replay loop's state: learner, truth, evaluation cadence, trials."""
 
-    def __init__(self, learner: MapLearner, truth: GroundTruth, gap: float, pose: str,
-                 every: float, recorder: _MapRecorder, log_path: Path,
+    def __init__(self, learner: MapModel, truth: GroundTruth, gap: float, pose: str,
+                 every: float, recorder: _MapRecorder, log_path: Path, laser_mount: Pose2D,
                  plan_eval: bool = False) -> None:
         self.learner, self.truth, self.gap, self.pose = learner, truth, gap, pose
+        self.laser_mount = laser_mount
+        self.perceptual_range = getattr(learner, "perceptual_range",
+                                        PerceptionParams.perceptual_range)
+        self.count_returns = not hasattr(learner, "points_learned")
+        self.returns = 0  # laser and IR returns fed, for a model that does not count points
         self.every_ns = round(every * 1e9)
         self.recorder = recorder
         self.log_path = log_path
@@ -232,7 +246,7 @@ class _Run:
             row["optimal_length"] = shortest_path_length(start, centre, self.truth.boxes(),
                                                          self.truth.bounds, self.gap)
         if self.plan_eval:
-            row.update(evaluate_plan(self.learner.rects(), start, goal, self.learner.bounds,
+            row.update(evaluate_plan(self.learner.rects(), start, goal, self.truth.bounds,
                                      self.gap, self.truth.boxes() if self.has_truth else None))
 
     def step(self, step: Step) -> None:
@@ -251,6 +265,8 @@ class _Run:
                            f"{step.stamp_ns / 1e9:.3f} s; try --pose {other}")
         if self._unpredicted:
             self._predict(step, robot)
+        if self.count_returns:
+            self.returns += _returns(step.laser) + (0 if step.ir is None else _returns(step.ir))
         start = time.perf_counter()
         for event in self.learner.update(step, robot):
             self.events[event.kind] = self.events.get(event.kind, 0) + 1
@@ -258,7 +274,7 @@ class _Run:
         self.scans += 1
         self.stamp = step.stamp_ns
         if step.truth is not None:
-            self.truth.observe(step.laser, sensor_pose(step.truth, self.learner.laser_mount))
+            self.truth.observe(step.laser, sensor_pose(step.truth, self.laser_mount))
         if self.next_eval is None:
             self.next_eval = step.stamp_ns + self.every_ns
         elif step.stamp_ns >= self.next_eval:
@@ -270,7 +286,7 @@ class _Run:
         rects = self.learner.rects()
         row: dict[str, Any] = {"t": stamp_ns / 1e9, "trial": self.trial, "event": event,
                                "n_categories": self.learner.n_categories,
-                               "scans": self.scans, "points": self.learner.points_learned}
+                               "scans": self.scans, "points": self._points()}
         if self.has_truth:
             row.update(map_metrics(rects, self.truth, self.gap))
         else:
@@ -281,13 +297,17 @@ class _Run:
         self.rows.append(row)
         return row
 
+    def _points(self) -> int:
+        learned = getattr(self.learner, "points_learned", None)
+        return self.returns if learned is None else int(learned)
+
     def _predict(self, step: Step, robot: Pose2D) -> None:
         """The ground-truth-free metrics of the rows waiting: how well the map as it was at
         their evaluation (nothing has been learned since) predicts this scan, before the map
         learns it, in the map's own frame."""
         metrics = beam_metrics(self.learner.rects(), step.laser,
-                               sensor_pose(robot, self.learner.laser_mount), self.truth.tol,
-                               self.learner.params.perceptual_range)
+                               sensor_pose(robot, self.laser_mount), self.truth.tol,
+                               self.perceptual_range)
         for row in self._unpredicted:
             row.update(metrics)
         self._unpredicted = []
@@ -311,9 +331,9 @@ class _Run:
 
     def summary(self, wall_seconds: float, log_seconds: float) -> dict[str, float]:
         learner = self.learner
-        x0, y0, x1, y1 = learner.bounds
+        x0, y0, x1, y1 = self.truth.bounds
         grid_bytes = math.ceil((x1 - x0) / 0.05) * math.ceil((y1 - y0) / 0.05) * 4
-        points = max(learner.points_learned, 1)
+        points = max(self._points(), 1)
         summary: dict[str, float] = {}
         for k in METRIC_COLUMNS:  # the final value (the last one defined) and the log's mean
             values = np.array([row[k] for row in self.rows], dtype=np.float64)
@@ -322,9 +342,9 @@ class _Run:
             summary[f"{k}_mean"] = float(defined.mean()) if len(defined) else float("nan")
         summary.update({
             "scans": self.scans,
-            "points": learner.points_learned,
-            "points_dropped": learner.points_dropped,
-            "model_bytes": learner.model_bytes(),
+            "points": self._points(),
+            "points_dropped": getattr(learner, "points_dropped", 0),
+            "model_bytes": learner.model_bytes,
             "grid_bytes_same_area": grid_bytes,
             "created": self.events.get("created", 0),
             "pruned": self.events.get("pruned", 0),
@@ -337,3 +357,8 @@ class _Run:
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         })
         return summary
+
+
+def _returns(scan) -> int:
+    r = scan.ranges_m
+    return int((np.isfinite(r) & (r <= scan.range_max)).sum())

@@ -17,7 +17,6 @@ import pandas as pd
 
 from pafart_tools.logio.carmen import import_carmen
 from pafart_tools.logio.rosbag import import_rosbag
-from pafart_tools.mapping import LearnerParams
 from pafart_tools.replay import replay
 from pafart_tools.types import Pose2D
 
@@ -42,8 +41,9 @@ def sweep(work: Path) -> pd.DataFrame:
     for name, log in _logs(work).items():
         runs = [("pafartna", size) for size in SIZES] + [("grid", None)]
         for model, size in runs:
-            params = LearnerParams() if size is None else LearnerParams(max_far_size=size)
-            s = replay(log, work / f"{name}-{model}-{size}", model=model, params=params).summary
+            settings = {} if size is None else {"max_far_size": size}
+            s = replay(log, work / f"{name}-{model}-{size}", model=model,
+                       settings=settings).summary
             rows.append({"log": name, "model": model, "max_far_size": size,
                          **{k: s[k] for k in COLUMNS[3:]}})
     return pd.DataFrame(rows, columns=COLUMNS)

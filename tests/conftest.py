@@ -14,6 +14,19 @@ SCENARIOS = builtin_scenarios()
 PAPER = [name for name in SCENARIOS if name.startswith("exp") and not name.endswith("-goal")]
 GOAL = [name for name in SCENARIOS if name.startswith("exp") and name.endswith("-goal")]
 
+# A 4 m world with one box and a one-waypoint trial: the smallest scenario a test can record.
+TINY_SCENARIO = """format = 1
+name = "t"
+[world]
+bounds = [0.0, 0.0, 4.0, 4.0]
+[[world.obstacles]]
+id = "a"
+rect = [1.0, 1.0, 2.0, 2.0]
+[[trials]]
+start = [0.5, 0.5, 0.0]
+waypoints = [[3.0, 0.5]]
+"""
+
 
 @pytest.fixture(scope="session")
 def smoke_log(tmp_path_factory: pytest.TempPathFactory) -> Path:

@@ -8,20 +8,9 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 from conftest import PAPER, SCENARIOS
+from conftest import TINY_SCENARIO as BASE
 
 from cli.main import cli
-
-BASE = """format = 1
-name = "t"
-[world]
-bounds = [0.0, 0.0, 4.0, 4.0]
-[[world.obstacles]]
-id = "a"
-rect = [1.0, 1.0, 2.0, 2.0]
-[[trials]]
-start = [0.5, 0.5, 0.0]
-waypoints = [[3.0, 0.5]]
-"""
 
 BROKEN = [
     ("format = 2" + BASE[10:], "format: unsupported format 2"),
@@ -102,9 +91,9 @@ def test_navigation_model_and_parameters_from_the_command_line(tmp_path: Path) -
 
 def test_navigation_table_is_validated(tmp_path: Path) -> None:
     scenario = tmp_path / "nav.toml"
-    scenario.write_text(BASE + "[navigation]\nmodel = \"grid\"\n")
+    scenario.write_text(BASE + "[navigation]\nmodel = \"octree\"\n")
     result = CliRunner().invoke(cli, ["record", str(scenario), "-o", str(tmp_path / "o.mcap")])
-    assert result.exit_code == 2 and "navigation.model: must be pafartna or fartna" in \
+    assert result.exit_code == 2 and "navigation.model: must be one of pafartna, fartna, grid" in \
         result.stderr
 
 

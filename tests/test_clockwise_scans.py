@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from pafart_tools.logio.rosbag import import_rosbag
-from pafart_tools.mapping import MapLearner
 from pafart_tools.metrics import GroundTruth, beam_metrics
+from pafart_tools.models import create_model
 from pafart_tools.perception import PerceptionParams, removal_decisions, scan_points
 from pafart_tools.record import record
 from pafart_tools.replay import replay
@@ -81,7 +81,7 @@ def test_maps_and_truth_ignore_beam_order(smoke_log: Path, model: str) -> None:
     maps, surfaces = [], []
     for mirror in (False, True):
         with open_log(smoke_log) as log:
-            learner = MapLearner(model, log.metadata["world_bounds"])
+            learner = create_model(model, log.metadata["world_bounds"])
             truth = GroundTruth(log.metadata["world_bounds"])
             for record_ in log.records():
                 if isinstance(record_, Step) and record_.laser is not None:

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from pafart_tools import mapping
 from pafart_tools.geometry import box_minus
+from pafart_tools.models import MapEvent
 from pafart_tools.planning.partigame import PartiGame
 from pafart_tools.record import record
 from pafart_tools.sim import load_scenario
@@ -79,7 +80,7 @@ def test_forgetting_by_freed_region_reaches_cells_the_kept_box_misses() -> None:
 def test_door_seen_partly_opens_for_pafartna_only(tmp_path: Path) -> None:
     scenario = load_scenario(DOOR)
     door = next(o for o in scenario.obstacles if o.id == "door")
-    events: list[mapping.MapEvent] = []
+    events: list[MapEvent] = []
     original = mapping.MapLearner.update
 
     def recording(self, step, pose):

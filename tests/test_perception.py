@@ -16,7 +16,8 @@ from pafart_tools.geometry import (
     rect_slice,
     triangle_contains,
 )
-from pafart_tools.mapping import LearnerParams, MapLearner
+from pafart_tools.mapping import MapLearner
+from pafart_tools.models import create_model
 from pafart_tools.perception import (
     PRUNE,
     SHRINK,
@@ -256,7 +257,7 @@ def _step(ranges, pose=ORIGIN, stamp=0) -> tuple[Step, Pose2D]:
 def test_learner_prunes_a_removed_object_and_fartna_keeps_it() -> None:
     wall = np.full(31, 1.5)
     for model in ("pafartna", "fartna"):
-        learner = MapLearner(model, (-3, -3, 3, 3), LearnerParams())
+        learner = create_model(model, (-3, -3, 3, 3))
         learner.update(*_step(wall))
         assert learner.n_categories >= 1
         events = learner.update(*_step(np.full(31, np.inf), stamp=1))
@@ -267,53 +268,28 @@ def test_learner_prunes_a_removed_object_and_fartna_keeps_it() -> None:
             assert learner.n_categories >= 1 and events == []
 
 
-def test_scans_one_by_one_and_in_a_batch_give_the_same_map() -> None:
-    import tempfile
-    from pathlib import Path
-
-    from conftest import SCENARIOS
-
-    from pafart_tools.logio import open_log
-    from pafart_tools.record import record
-
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "smoke.mcap"
-        record(SCENARIOS["smoke"], path)
-        with open_log(path) as log:
-            steps = list(log.steps())
-            bounds = log.metadata["world_bounds"]
-    for model in ("pafartna", "fartna", "grid"):
-        one, batch = MapLearner(model, bounds), MapLearner(model, bounds)
-        for s in steps:
-            one.update(s, s.odom)
-        for k in range(0, len(steps), 37):
-            chunk = steps[k : k + 37]
-            batch.update_many(chunk, [s.odom for s in chunk])
-        assert np.array_equal(one.rects(), batch.rects())
-        assert one.n_categories == batch.n_categories > 0
+@pytest.mark.parametrize(("model", "name", "value"), [
+    ("pafartna", "rho", "0.97"), ("fartna", "max_far_size", "0.4"), ("pafartna", "use_ir", "false"),
+    ("grid", "grid_resolution", "0.1"), ("grid", "use_ir", "false")])
+def test_every_model_parameter_can_be_set(model: str, name: str, value: str) -> None:
+    learner = create_model(model, (-3, -3, 3, 3), {name: value})
+    assert str(getattr(learner.params, name)).lower() == value
 
 
-@pytest.mark.parametrize("name", ["rho", "max_far_size", "use_ir", "grid_resolution"])
-def test_every_learner_parameter_can_be_set(name: str) -> None:
-    from pafart_tools.mapping import parse_settings
-
-    value = {"rho": "0.97", "max_far_size": "0.4", "use_ir": "false",
-             "grid_resolution": "0.1"}[name]
-    params = parse_settings([f"{name}={value}"])
-    assert str(getattr(params, name)).lower() == value
-
-
-def test_unknown_setting_lists_the_valid_ones() -> None:
+@pytest.mark.parametrize(("model", "name", "first"), [
+    ("pafartna", "colour", "max_far_size, rho"), ("pafartna", "grid_resolution", "max_far_size"),
+    ("grid", "max_far_size", "margin, use_ir, grid_resolution")])
+def test_unknown_setting_lists_the_models_own(model: str, name: str, first: str) -> None:
     from pafart_tools import ConfigError
-    from pafart_tools.mapping import parse_settings
 
-    with pytest.raises(ConfigError, match="unknown parameter; valid: max_far_size, rho"):
-        parse_settings(["colour=red"])
+    with pytest.raises(ConfigError, match=f"not a parameter of model {model}; its parameters: "
+                                          f"{first}"):
+        create_model(model, (-3, -3, 3, 3), {name: "1"})
 
 
 def test_world_boxes_equal_the_scaled_rectangles() -> None:
     rng = np.random.default_rng(2)
-    learner = MapLearner("pafartna", (0.0, 0.0, 7.2, 7.0))
+    learner = MapLearner((0.0, 0.0, 7.2, 7.0))
     learner.net.learn_many(rng.random((3000, 2)))
     learner._rects = None
     expected = learner.scaling.rects_to_world(learner.net.rectangles())

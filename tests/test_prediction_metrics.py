@@ -12,15 +12,17 @@ import pytest
 from pafart_tools.bundle import read_bundle
 from pafart_tools.logio import open_log
 from pafart_tools.logio.carmen import import_carmen
-from pafart_tools.mapping import MapLearner
 from pafart_tools.metrics import beam_metrics
-from pafart_tools.perception import sensor_pose
+from pafart_tools.models import create_model
+from pafart_tools.perception import PerceptionParams, sensor_pose
 from pafart_tools.replay import METRIC_COLUMNS, PREDICTION_METRICS, replay
 from pafart_tools.report.plots import timeseries_panels
 from pafart_tools.types import Pose2D
 
 INTEL = (Path(__file__).resolve().parents[1] / "datasets" / "real" / "intel-lab-gfs-corrected"
          / "intel-corrected.log.gz")
+
+DEFAULT_RANGE = PerceptionParams.perceptual_range  # what replay judges a model without one by
 
 
 @pytest.mark.parametrize("model", ["pafartna", "grid"])
@@ -31,7 +33,7 @@ def test_each_row_predicts_the_next_scan_before_learning_it(smoke_log: Path, tmp
         steps = [s for s in log.steps() if s.laser is not None]
         meta = log.metadata
     mount = Pose2D(*meta["laser"]["mount"])
-    learner = MapLearner(model, meta["world_bounds"], laser_mount=mount)
+    learner = create_model(model, meta["world_bounds"], {}, mount)
     learned = 0
     checked = 0
     for row in run.timeseries:
@@ -43,7 +45,7 @@ def test_each_row_predicts_the_next_scan_before_learning_it(smoke_log: Path, tmp
             continue
         nxt = steps[learned]
         expected = beam_metrics(learner.rects(), nxt.laser, sensor_pose(nxt.odom, mount), 0.05,
-                                learner.params.perceptual_range)
+                                getattr(learner, "perceptual_range", DEFAULT_RANGE))
         assert {k: row[k] for k in PREDICTION_METRICS} == pytest.approx(expected, nan_ok=True)
         checked += 1
     assert checked >= 10

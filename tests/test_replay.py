@@ -162,15 +162,18 @@ def test_map_mcap_holds_the_fars(smoke_log: Path, tmp_path: Path) -> None:
     assert len(last.markers[0].points) == 6 * run.summary["n_categories"]
 
 
-@pytest.mark.parametrize("model", ["pafartna", "fartna", "grid"])
-def test_cli_replay_each_model(smoke_log: Path, tmp_path: Path, model: str) -> None:
+@pytest.mark.parametrize(("model", "name", "value"), [
+    ("pafartna", "max_far_size", 0.5), ("fartna", "max_far_size", 0.5),
+    ("grid", "grid_resolution", 0.1)])
+def test_cli_replay_each_model(smoke_log: Path, tmp_path: Path, model: str, name: str,
+                               value: float) -> None:
     out = tmp_path / model
     result = CliRunner().invoke(cli, ["replay", str(smoke_log), "-o", str(out), "--model", model,
-                                      "--set", "max_far_size=0.5", "--every", "2"])
+                                      "--set", f"{name}={value}", "--every", "2"])
     assert result.exit_code == 0, result.output
     assert "false_occupied_area" in result.stdout
     bundle = read_bundle(out)
-    assert bundle.info["model"] == model and bundle.info["params"]["max_far_size"] == 0.5
+    assert bundle.info["model"] == model and bundle.info["params"][name] == value
 
 
 def _bad(tmp_path: Path, smoke_log: Path, kind: str) -> Path:
@@ -263,7 +266,8 @@ def test_unknown_set_name_is_refused_with_the_valid_list(smoke_log: Path, tmp_pa
     result = CliRunner().invoke(cli, ["replay", str(smoke_log), "-o", str(tmp_path / "b"),
                                       "--set", "vigilanse=0.9"])
     assert result.exit_code == 2
-    assert "unknown parameter; valid: max_far_size, rho, alpha" in result.stderr
+    assert "not a parameter of model pafartna; its parameters: max_far_size, rho, alpha" in \
+        result.stderr
     assert not (tmp_path / "b").exists()
 
 

@@ -18,6 +18,7 @@ from typing import Any
 
 from ..errors import ConfigError, ScenarioError
 from ..inputs import regular_file
+from ..models import available_models
 from ..scenarios import builtin_scenarios, resolve_scenario
 
 __all__ = [
@@ -103,7 +104,7 @@ class IrSpec:
 class NavigationSpec:
     """Goal mode (docs/navigation.md): parti-game with POTF on the online map."""
 
-    model: str = "pafartna"  # the online map learner: pafartna or fartna
+    model: str = "pafartna"  # the online map model: any of models.available_models()
     sbg: float = 1.0  # security border gap, a fraction of the robot radius
     min_cell_size: float = 0.1  # m: cells are not split below this
     potf_max_runs: int = 3  # predictive runs per real aim (stops early on a stable path)
@@ -112,9 +113,9 @@ class NavigationSpec:
     initial_splits: int = 0  # initial partition: every cell but the goal halved this often
 
     def __post_init__(self) -> None:
-        if self.model not in ("pafartna", "fartna"):
-            raise ConfigError(f"navigation parameter model = {self.model!r}: choose pafartna or "
-                              "fartna")
+        if self.model not in available_models():
+            raise ConfigError(f"navigation parameter model = {self.model!r}: choose one of "
+                              f"{', '.join(available_models())}")
         for name in ("sbg", "min_cell_size", "potf_max_runs", "max_aims", "initial_splits"):
             value, (lo, hi) = getattr(self, name), RANGES[f"navigation.{name}"]
             if not (isinstance(value, int | float) and math.isfinite(value) and lo <= value <= hi):
@@ -355,8 +356,9 @@ def _navigation(check: _Checker, raw: Any) -> NavigationSpec:
     d = NavigationSpec()
     check.table(raw, "navigation", {f for f in NavigationSpec.__dataclass_fields__})
     model = check.string(raw.get("model", d.model), "navigation.model")
-    if model not in ("pafartna", "fartna"):
-        raise check.fail("navigation.model", f"must be pafartna or fartna, got {model!r}")
+    if model not in available_models():
+        raise check.fail("navigation.model",
+                         f"must be one of {', '.join(available_models())}, got {model!r}")
     unit = raw.get("unit_cost", d.unit_cost)
     if not isinstance(unit, bool):
         raise check.fail("navigation.unit_cost", f"must be true or false, got {_show(unit)}")

@@ -114,11 +114,11 @@ class _Simulation:
         self._cells_written = -1
         self.learner = None
         if any(t.waypoints is None for t in scenario.trials):
-            from ..mapping import MapLearner
+            from ..models import create_model
             from ..types import Pose2D
 
-            self.learner = MapLearner(scenario.navigation.model, scenario.bounds,
-                                      laser_mount=Pose2D(*scenario.laser.mount))
+            self.learner = create_model(scenario.navigation.model, scenario.bounds, {},
+                                        Pose2D(*scenario.laser.mount))
         self._pending: list[tuple] = []
         empty = np.empty(0)
         self._laser_template = Scan(0, empty, lz.angle_min, lz.angle_increment, 0.0,
