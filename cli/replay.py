@@ -7,17 +7,16 @@ from pathlib import Path
 
 import click
 
+from pafart_tools.metric_table import default_tolerances, metric, summary_keys
 from pafart_tools.models import available_models
 from pafart_tools.replay import replay
 from pafart_tools.settings import split_settings
 
 from .progress import fraction_bar
 
-_SHOWN = ["n_categories", "false_occupied_area", "false_occupied_area_raw", "phantom_fars",
-          "preservation", "rejection", "map_f1", "beam_contradiction", "hit_coverage",
-          "free_intrusion", "beam_contradiction_mean", "hit_coverage_mean", "free_intrusion_mean",
-          "pruned", "shrunk", "split", "model_bytes", "us_per_point", "us_per_scan",
-          "realtime_factor"]
+# Each shown metric's final value, and the whole-log means that compare gates.
+_SHOWN = [k for k in summary_keys() if metric(k).shown
+          and (not k.endswith("_mean") or k in default_tolerances())]
 
 
 def format_value(value: float) -> str:

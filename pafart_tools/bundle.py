@@ -95,10 +95,10 @@ class BundleBuilder:
 
     def write_csv(self, name: str, rows: list[dict[str, Any]], columns: list[str]) -> None:
         with open(self.file(name), "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
+            writer = csv.DictWriter(f, fieldnames=columns)
             writer.writeheader()
-            for row in rows:
-                writer.writerow({k: _cell(row.get(k)) for k in columns})
+            for row in rows:  # a key that is not a column raises: nothing is dropped silently
+                writer.writerow({k: _cell(v) for k, v in row.items()})
 
     def commit(self) -> Path:
         """Put the bundle in place: swapped with an existing one in one step where Linux can

@@ -2,7 +2,8 @@
 
 A metric regresses when the candidate is worse than the baseline by more than
 ``max(abs_tol, rel_tol · |baseline|)`` in the rule's direction; CI fails on any regression.
-Default rules: ``pafart_tools/compare_rules.toml`` (documented in the README).
+Default rules: each metric's tolerance in ``metric_table`` (docs/metrics.md lists them); a
+``--rules`` TOML file replaces them.
 """
 
 from __future__ import annotations
@@ -11,12 +12,12 @@ import math
 import tomllib
 from dataclasses import dataclass
 from functools import cache
-from importlib import resources
 from pathlib import Path
 
 from .bundle import Bundle, BundleError, read_bundle
 from .errors import ConfigError
 from .inputs import regular_file
+from .metric_table import default_tolerances
 
 __all__ = ["Comparison", "Rule", "compare_bundles", "find_bundles", "load_rules"]
 
@@ -62,8 +63,8 @@ def _parse_rules(data: dict, source: str) -> dict[str, Rule]:
 
 @cache
 def _default_rules() -> dict[str, Rule]:
-    text = resources.files("pafart_tools").joinpath("compare_rules.toml").read_text()
-    return _parse_rules(tomllib.loads(text), "compare_rules.toml")
+    return {name: Rule(better, tol.abs_tol, tol.rel_tol)
+            for name, (better, tol) in default_tolerances().items()}
 
 
 def load_rules(path: str | Path | None = None) -> dict[str, Rule]:

@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from .geometry import ray_box_entry
+from .metric_table import GROUND_TRUTH_METRICS
 from .types import Pose2D, Scan, WorldUpdate
 
 __all__ = [
@@ -25,8 +26,6 @@ __all__ = [
     "points_near_boxes",
 ]
 
-GROUND_TRUTH_METRICS = ("false_occupied_area", "false_occupied_area_raw", "phantom_fars",
-                        "preservation", "rejection", "map_f1")
 WALLS = "__walls__"
 
 

@@ -27,7 +27,13 @@ from .bundle import BUNDLE_FORMAT, BundleBuilder, log_reference
 from .errors import ConfigError, LogError
 from .logio import LogWriter, open_log
 from .logio import codecs as cdr
-from .metrics import GROUND_TRUTH_METRICS, GroundTruth, beam_metrics, map_metrics
+from .metric_table import (
+    EVALUATION_METRICS,
+    GROUND_TRUTH_METRICS,
+    PREDICTION_METRICS,
+    RUN_METRICS,
+)
+from .metrics import GroundTruth, beam_metrics, map_metrics
 from .models import MapModel, create_model
 from .perception import PerceptionParams, sensor_pose
 from .planning.evaluate import evaluate_plan
@@ -36,9 +42,7 @@ from .types import Event, Pose2D, Step, WorldUpdate
 
 __all__ = ["TIMESERIES_COLUMNS", "TRIAL_COLUMNS", "ReplayResult", "replay"]
 
-PREDICTION_METRICS = ["beam_contradiction", "hit_coverage", "free_intrusion"]
-METRIC_COLUMNS = ["n_categories", "false_occupied_area", "false_occupied_area_raw",
-                  "phantom_fars", "preservation", "rejection", "map_f1", *PREDICTION_METRICS]
+METRIC_COLUMNS = EVALUATION_METRICS  # every evaluation row's metrics (metric_table)
 TIMESERIES_COLUMNS = ["t", "trial", "event", *METRIC_COLUMNS, "scans", "points"]
 NAVIGATION_COLUMNS = ["real_aims", "predictive_aims", "splits", "merges"]
 TRIAL_COLUMNS = ["trial", "t_start", "t_end", "elapsed_time", "path_length", "optimal_length",
@@ -340,7 +344,7 @@ class _Run:
             defined = values[~np.isnan(values)]
             summary[k] = float(defined[-1]) if len(defined) else float("nan")
             summary[f"{k}_mean"] = float(defined.mean()) if len(defined) else float("nan")
-        summary.update({
+        run = {
             "scans": self.scans,
             "points": self._points(),
             "points_dropped": getattr(learner, "points_dropped", 0),
@@ -355,7 +359,9 @@ class _Run:
             "replay_seconds": wall_seconds,
             "realtime_factor": log_seconds / wall_seconds if wall_seconds > 0 else float("nan"),
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        })
+        }
+        assert list(run) == RUN_METRICS, "a run metric is missing from metric_table or here"
+        summary.update(run)
         return summary
 
 

@@ -15,8 +15,8 @@ from pathlib import Path
 
 from ..atomic import is_special, temp_dir, temp_file
 from ..bundle import Bundle, BundleError, read_bundle
-from ..compare import load_rules
 from ..errors import ConfigError
+from ..metric_table import header, metric
 from .scene import load_scenes
 
 __all__ = ["TRIAL_TABLE_COLUMNS", "ReportResult", "build_report", "comparison_table", "save_table",
@@ -36,15 +36,14 @@ def comparison_table(bundles: Sequence[Bundle]) -> tuple[list[str], list[dict], 
     for b in bundles:
         columns += [k for k in b.summary if k not in columns]
     rows = [{"bundle": b.label, **b.summary} for b in bundles]
-    rules = load_rules()
     best: dict[str, int] = {}
     for col in columns:
-        rule = rules.get(col)
+        m = metric(col)
         values = [(i, r.get(col)) for i, r in enumerate(rows)]
         values = [(i, v) for i, v in values if isinstance(v, int | float) and not math.isnan(v)]
-        if rule is None or len(values) < 2:
+        if m is None or m.better is None or len(values) < 2:
             continue
-        pick = min if rule.better == "lower" else max
+        pick = min if m.better == "lower" else max
         best[col] = pick(values, key=lambda iv: iv[1])[0]
     return columns, rows, best
 
@@ -74,7 +73,8 @@ def _fmt(value) -> str:
 def save_table(path: Path, columns: list[str], rows: list[dict], best: dict[str, int]) -> None:
     """CSV, Markdown or LaTeX, by the file's suffix; the best value per column marked."""
     suffix = _table_suffix(path)
-    header = ["bundle", *columns]
+    names = ["bundle", *columns]  # CSV: the bare keys, for programs; else with units
+    headers = ["bundle", *(header(c) for c in columns)]
 
     def cells(i: int, row: dict, mark: Callable[[str], str]) -> list[str]:
         out = [str(row["bundle"])]
@@ -86,12 +86,12 @@ def save_table(path: Path, columns: list[str], rows: list[dict], best: dict[str,
     buffer = io.StringIO()
     if suffix == ".csv":
         writer = csv.writer(buffer)
-        writer.writerow(header)
+        writer.writerow(names)
         for row in rows:
             writer.writerow([row["bundle"], *[row.get(c, "") for c in columns]])
     elif suffix == ".md":
-        buffer.write("| " + " | ".join(header) + " |\n")
-        buffer.write("|" + "---|" * len(header) + "\n")
+        buffer.write("| " + " | ".join(headers) + " |\n")
+        buffer.write("|" + "---|" * len(headers) + "\n")
         for i, row in enumerate(rows):
             buffer.write("| " + " | ".join(cells(i, row, lambda t: f"**{t}**")) + " |\n")
     else:
@@ -101,7 +101,7 @@ def save_table(path: Path, columns: list[str], rows: list[dict], best: dict[str,
             return "".join(esc.get(ch, ch) for ch in text)
 
         buffer.write("\\begin{tabular}{l" + "r" * len(columns) + "}\n")
-        buffer.write(" & ".join(tex(h) for h in header) + " \\\\\n\\hline\n")
+        buffer.write(" & ".join(tex(h) for h in headers) + " \\\\\n\\hline\n")
         for i, row in enumerate(rows):
             line = cells(i, row, lambda t: "\\textbf{" + t + "}")
             buffer.write(" & ".join(tex(c) if not c.startswith("\\textbf") else
@@ -249,7 +249,7 @@ def _html(columns, rows, best, figures, trial_columns, trial_rows) -> str:
            "<h1>pafart-tools report</h1>", "<h2>Summary metrics</h2>",
            "<p>One row per bundle (model:log); the best value of each column is marked.</p>",
            "<table id=\"comparison\"><thead><tr><th>bundle</th>"]
-    out += [f"<th>{html.escape(c)}</th>" for c in columns]
+    out += [f"<th>{html.escape(header(c))}</th>" for c in columns]
     out.append("</tr></thead><tbody>")
     for i, row in enumerate(rows):
         out.append(f"<tr><td>{html.escape(str(row['bundle']))}</td>")

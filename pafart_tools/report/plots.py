@@ -11,19 +11,23 @@ from matplotlib.collections import PatchCollection
 from matplotlib.patches import Rectangle
 
 from ..bundle import Bundle
+from ..metric_table import header
 from .scene import TrialScene
 
 __all__ = ["draw_scene", "draw_timeseries", "timeseries_panels"]
 
-# (metrics, axis label): ground-truth panels first, then the ground-truth-free ones.
-TIMESERIES = [
-    (("false_occupied_area",), "false occupied area (m²)"),
-    (("phantom_fars",), "phantom FARs"),
-    (("preservation", "rejection"), "preservation (—) / rejection (--)"),
-    (("free_intrusion",), "free intrusion (next scan)"),
-    (("beam_contradiction", "hit_coverage"), "beam contradiction (—) /\nhit coverage (--)"),
-    (("n_categories",), "categories (FARs or cells)"),
-]
+# The panels, each one or two metrics (solid, dashed): ground truth first, then predictions.
+PANELS = [("false_occupied_area",), ("phantom_fars",), ("preservation", "rejection"),
+          ("free_intrusion",), ("beam_contradiction", "hit_coverage"), ("n_categories",)]
+
+
+def _label(keys: tuple[str, ...]) -> str:
+    """The axis label, units from the metric table."""
+    names = [header(k).replace("_", " ") for k in keys]
+    return names[0] if len(names) == 1 else f"{names[0]} (—) /\n{names[1]} (--)"
+
+
+TIMESERIES = [(keys, _label(keys)) for keys in PANELS]
 
 
 def timeseries_panels(bundles: Sequence[Bundle]) -> list[tuple[tuple[str, ...], str]]:
