@@ -25,8 +25,8 @@ import numpy as np
 from . import __version__
 from .bundle import BUNDLE_FORMAT, BundleBuilder, log_reference
 from .errors import ConfigError, LogError
-from .logio import LogWriter, open_log
-from .logio import codecs as cdr
+from .logio import open_log
+from .mapfile import MapWriter
 from .metric_table import (
     EVALUATION_METRICS,
     GROUND_TRUTH_METRICS,
@@ -66,25 +66,6 @@ def _git_commit() -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return out.stdout.strip() or None
-
-
-class _MapRecorder:
-    """map.mcap: the whole map as one TRIANGLE_LIST marker on /map/fars at every evaluation."""
-
-    def __init__(self, path: Path) -> None:
-        self.writer = LogWriter(path, {"source": "replay"}).open()
-
-    def snapshot(self, stamp_ns: int, rects: np.ndarray) -> None:
-        self.writer.write_raw("/map/fars", "visualization_msgs/msg/MarkerArray", stamp_ns,
-                              cdr.encode_triangle_marker(stamp_ns, "map", "fars", 0,
-                                                         cdr.box_triangles(rects, 0.01),
-                                                         (0.85, 0.2, 0.2, 0.6)))
-
-    def close(self) -> None:
-        self.writer.close()
-
-    def abort(self) -> None:
-        self.writer.abort()
 
 
 def replay(
@@ -132,7 +113,7 @@ def replay(
         builder = BundleBuilder(output)
         recorder = None
         try:
-            recorder = _MapRecorder(builder.file("map.mcap"))
+            recorder = MapWriter(builder.file("map.mcap"))
             run = _Run(learner, GroundTruth(tuple(bounds), tol), gap, pose, every, recorder,
                        log_path, mount, plan_eval)
             wall = time.perf_counter()
@@ -187,7 +168,7 @@ class _Run:
     """The replay loop's state: learner, truth, evaluation cadence, trials."""
 
     def __init__(self, learner: MapModel, truth: GroundTruth, gap: float, pose: str,
-                 every: float, recorder: _MapRecorder, log_path: Path, laser_mount: Pose2D,
+                 every: float, recorder: MapWriter, log_path: Path, laser_mount: Pose2D,
                  plan_eval: bool = False) -> None:
         self.learner, self.truth, self.gap, self.pose = learner, truth, gap, pose
         self.laser_mount = laser_mount

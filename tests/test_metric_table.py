@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from pafart_tools import metric_table, replay as replay_module
+from pafart_tools import metric_table
+from pafart_tools import replay as replay_module
 from pafart_tools.compare import load_rules
 from pafart_tools.metric_table import EVALUATION_METRICS, METRICS, header, summary_keys
 from pafart_tools.replay import TIMESERIES_COLUMNS, replay

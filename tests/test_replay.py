@@ -65,10 +65,10 @@ def test_false_area_below_5_percent_of_fartna(paper_runs, name: str) -> None:
 def test_pafartna_keeps_only_what_fartna_keeps_away_from_removed_objects(paper_runs,
                                                                          name: str) -> None:
     """Of FARTNA's false area, pafartna keeps only the part its removed objects did not make."""
-    from pafart_tools.report.scene import map_snapshots
+    from pafart_tools.mapfile import read_snapshots
 
     fa = paper_runs[name, "fartna"]
-    fars = map_snapshots(fa.path, [2**62])[2**62]
+    fars = read_snapshots(fa.path / "map.mcap", [2**62])[2**62]
     scenario = load_scenario(SCENARIOS[name])
     present = {o.id: o.rect for o in scenario.obstacles}
     gone = []

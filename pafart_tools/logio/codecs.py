@@ -35,7 +35,9 @@ __all__ = [
     "encode_tf",
     "encode_triangle_marker",
     "msgdef",
+    "outline_boxes",
     "serialize",
+    "triangle_boxes",
     "typestore",
 ]
 
@@ -358,25 +360,44 @@ def decode_triangle_points(data: bytes | memoryview) -> np.ndarray:
     return np.frombuffer(buf, dtype="<f8", count=3 * n, offset=at).reshape(n, 3)
 
 
-def box_outlines(rects: np.ndarray, z: float = 0.0) -> np.ndarray:
-    """Four line segments per box (x0, y0, x1, y1) for a LINE_LIST: (8·N, 3) vertices."""
+# Which corner each vertex of a box is: (x index, y index) into (x0, y0, x1, y1). Both orders
+# start at (x0, y0); the readers below take (x1, y1) from the vertex that holds it.
+_OUTLINE = ((0, 1), (2, 1), (2, 1), (2, 3), (2, 3), (0, 3), (0, 3), (0, 1))  # LINE_LIST
+_TRIANGLES = ((0, 1), (2, 1), (2, 3), (0, 1), (2, 3), (0, 3))  # TRIANGLE_LIST
+
+
+def _box_vertices(rects: np.ndarray, corners, z: float) -> np.ndarray:
     r = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
-    out = np.full((len(r), 8, 3), z)
-    corners = ((0, 1), (2, 1), (2, 1), (2, 3), (2, 3), (0, 3), (0, 3), (0, 1))
+    out = np.full((len(r), len(corners), 3), z)
     for k, (ix, iy) in enumerate(corners):
         out[:, k, 0] = r[:, ix]
         out[:, k, 1] = r[:, iy]
     return out.reshape(-1, 3)
 
 
+def _vertex_boxes(vertices: np.ndarray, corners) -> np.ndarray:
+    v = np.asarray(vertices, dtype=np.float64)[:, :2].reshape(-1, len(corners), 2)
+    return np.concatenate([v[:, 0], v[:, corners.index((2, 3))]], axis=1)
+
+
+def box_outlines(rects: np.ndarray, z: float = 0.0) -> np.ndarray:
+    """Four line segments per box (x0, y0, x1, y1) for a LINE_LIST: (8·N, 3) vertices."""
+    return _box_vertices(rects, _OUTLINE, z)
+
+
+def outline_boxes(vertices: np.ndarray) -> np.ndarray:
+    """The (N, 4) boxes of ``box_outlines``' vertices, exactly."""
+    return _vertex_boxes(vertices, _OUTLINE)
+
+
 def box_triangles(rects: np.ndarray, z: float = 0.0) -> np.ndarray:
-    """Two triangles per box (x0, y0, x1, y1): (6·N, 3) vertices."""
-    r = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
-    out = np.full((len(r), 6, 3), z)
-    for k, (ix, iy) in enumerate(((0, 1), (2, 1), (2, 3), (0, 1), (2, 3), (0, 3))):
-        out[:, k, 0] = r[:, ix]
-        out[:, k, 1] = r[:, iy]
-    return out.reshape(-1, 3)
+    """Two triangles per box (x0, y0, x1, y1) for a TRIANGLE_LIST: (6·N, 3) vertices."""
+    return _box_vertices(rects, _TRIANGLES, z)
+
+
+def triangle_boxes(vertices: np.ndarray) -> np.ndarray:
+    """The (N, 4) boxes of ``box_triangles``' vertices, exactly."""
+    return _vertex_boxes(vertices, _TRIANGLES)
 
 
 # ---- schemas and cold types -----------------------------------------------------------------

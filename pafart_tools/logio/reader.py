@@ -170,8 +170,7 @@ class LogReader:
                     yield Plan(t, np.array([(p.pose.position.x, p.pose.position.y)
                                             for p in message.poses]).reshape(-1, 2))
                 elif role == "partition":
-                    corners = codecs.decode_triangle_points(data)[:, :2].reshape(-1, 8, 2)
-                    yield Partition(t, np.concatenate([corners[:, 0], corners[:, 3]], axis=1))
+                    yield Partition(t, codecs.outline_boxes(codecs.decode_triangle_points(data)))
                 else:
                     yield _event(t, data, self.path)
         except LogError:

@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 
 from ..bundle import Bundle, BundleError, find_log
-from ..inputs import regular_file
-from ..logio import codecs, open_log
+from ..logio import open_log
+from ..mapfile import read_snapshots
 from ..perception import sensor_pose
 from ..types import Event, Partition, Plan, Pose2D, Step, WorldUpdate
 
-__all__ = ["TrialScene", "load_scenes", "map_snapshots"]
+__all__ = ["TrialScene", "load_scenes"]
 
 _MAX_POINTS = 20_000
 
@@ -36,34 +36,6 @@ class TrialScene:
     end_ns: int = 0
     plans: list[np.ndarray] = field(default_factory=list)  # goal mode: POTF paths
     cells: np.ndarray = field(default_factory=lambda: np.empty((0, 4)))  # partition at the end
-
-
-def map_snapshots(bundle_path: Path, stamps: list[int]) -> dict[int, np.ndarray]:
-    """For each stamp, the (N, 4) map boxes of the last /map/fars snapshot at or before it
-    (or the first snapshot), reading map.mcap once and decoding only those snapshots."""
-    from mcap.reader import make_reader
-
-    path = bundle_path / "map.mcap"
-    if not path.exists() or not stamps:
-        return {}
-    chosen: dict[int, tuple[int, bytes]] = {}
-    try:
-        with open(regular_file(path, BundleError), "rb") as f:
-            for _, _, message in make_reader(f).iter_messages(topics=["/map/fars"]):
-                for stamp in stamps:
-                    best = chosen.get(stamp)
-                    if best is None or (best[0] <= message.log_time <= stamp):
-                        chosen[stamp] = (message.log_time, message.data)
-        out = {}
-        for stamp, (_, data) in chosen.items():
-            vertices = codecs.decode_triangle_points(data)[:, :2].reshape(-1, 6, 2)
-            out[stamp] = np.concatenate([vertices[:, 0], vertices[:, 2]], axis=1)
-    except BundleError:
-        raise
-    except Exception as exc:  # mcap and the decoder raise many kinds on damaged input
-        raise BundleError(f"{path}: damaged map snapshots ({type(exc).__name__}: "
-                          f"{str(exc)[:80]}); replay the log again") from None
-    return out
 
 
 def load_scenes(bundle: Bundle, logs: Sequence[str | Path] = ()) -> list[TrialScene]:
@@ -140,7 +112,10 @@ def load_scenes(bundle: Bundle, logs: Sequence[str | Path] = ()) -> list[TrialSc
                     points.append(np.stack([where.x + r * np.cos(a), where.y + r * np.sin(a)],
                                            1))
         close(last)
-    snapshots = map_snapshots(bundle.path, [s.end_ns for s in scenes])
+    snapshots = {}
+    if (bundle.path / "map.mcap").exists() and scenes:
+        snapshots = read_snapshots(bundle.path / "map.mcap", [s.end_ns for s in scenes],
+                                   BundleError)
     for scene in scenes:
         if scene.end_ns in snapshots:
             scene.fars = snapshots[scene.end_ns]
