@@ -10,7 +10,7 @@ from importlib import import_module
 from typing import TYPE_CHECKING
 
 from . import kernel_cache
-from .errors import ConfigError, LogError, MapError, PafartError, ScenarioError
+from .errors import ConfigError, LogError, PafartError, ScenarioError
 
 kernel_cache.configure()
 
@@ -20,7 +20,6 @@ __all__ = [
     "PAFARTNA",
     "ConfigError",
     "LogError",
-    "MapError",
     "MapLearner",
     "PafartError",
     "ScenarioError",

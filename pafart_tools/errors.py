@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "LogError", "MapError", "OutputError", "PafartError", "ScenarioError"]
+__all__ = ["ConfigError", "LogError", "OutputError", "PafartError", "ScenarioError"]
 
 
 class PafartError(Exception):
@@ -19,10 +19,6 @@ class ScenarioError(PafartError):
 
 class LogError(PafartError):
     """A log file is missing, damaged or of an unknown format."""
-
-
-class MapError(PafartError):
-    """A map operation was asked something impossible."""
 
 
 class OutputError(PafartError):

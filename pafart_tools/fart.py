@@ -204,10 +204,6 @@ class PAFARTNA:
         return self._n
 
     @property
-    def vigilance(self) -> float:
-        return self.rho
-
-    @property
     def max_size(self) -> float:
         """(1 − rho)·M, the bound (5) on |R_j|."""
         return (1.0 - self.rho) * self.dim
@@ -229,10 +225,6 @@ class PAFARTNA:
         w = self._w[: self._n]
         lower = w[:, : self.dim]
         return np.stack([lower, np.maximum(1.0 - w[:, self.dim :], lower)], axis=1)
-
-    def sizes(self) -> np.ndarray:
-        """|R_j| = M − |w_j| (Theorem 1, C2)."""
-        return self.dim - self._wnorm[: self._n]
 
     # ---- read-only queries ------------------------------------------------------------------
 

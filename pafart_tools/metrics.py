@@ -102,7 +102,7 @@ def _covered_minus_area(cover, minus, clip):
     Between consecutive box edges in x the unions are constant in y: the slab adds its width
     times the length of (∪ active cover intervals) \\ (∪ active minus intervals), both kept
     sorted by their lower ends. No sampling: the result equals the polygon area up to
-    floating-point rounding (``tests/test_metrics.py`` checks it against shapely).
+    floating-point rounding (``tests/test_replay.py`` checks it against shapely).
     """
     boxes = np.empty((cover.shape[0] + minus.shape[0], 4))
     kind = np.empty(boxes.shape[0], dtype=np.int64)  # 0 cover, 1 minus

@@ -220,7 +220,7 @@ def _analyse(rects, sectors, ox, oy, heading, angles, ranges, max_range, half_st
     A FAR is tried only in the sectors its angular extent (bounded from its centre and
     half-diagonal) can reach; the exact tests decide.
     """
-    actions[:] = 0
+    actions[:] = KEEP
     n_sectors = sectors.shape[0]
     tris = np.empty((n_sectors, 3, 2))
     mids = np.empty(n_sectors)
@@ -264,7 +264,7 @@ def _analyse(rects, sectors, ox, oy, heading, angles, ranges, max_range, half_st
                 continue
             _analyse_far(j, rects, tris[s], ox, oy, heading, angles, ranges, sectors[s, 0],
                          sectors[s, 1], half_step, margin, min_cut, actions, out)
-            if actions[j] != 0:
+            if actions[j] != KEEP:
                 break
 
 
@@ -301,7 +301,7 @@ def _analyse_far(j, rects, tri, ox, oy, heading, angles, ranges, k0, k1, half_st
     if rect_inside_triangle(tri, x0, y0, x1, y1):
         if slice_is_free(ox, oy, heading, x0, y0, x1, y1, angles, ranges, k0, k1,
                          half_step, margin):
-            actions[j] = 1
+            actions[j] = PRUNE
         return
     px0, py0, px1, py1, axis = largest_inner_subrect(tri, x0, y0, x1, y1)
     if axis < 0:
@@ -319,7 +319,7 @@ def _analyse_far(j, rects, tri, ox, oy, heading, angles, ranges, k0, k1, half_st
     # Remainders thinner than min_cut are dropped: a sliver outside A is not worth a FAR.
     has_low, has_high = clo - lo >= min_cut, hi - chi >= min_cut
     if not (has_low or has_high):
-        actions[j] = 1
+        actions[j] = PRUNE
         return
     n = 0
     for keep, a, b in ((has_low, lo, clo), (has_high, chi, hi)):
@@ -329,7 +329,7 @@ def _analyse_far(j, rects, tri, ox, oy, heading, angles, ranges, k0, k1, half_st
             else:
                 out[j, n, 0], out[j, n, 1], out[j, n, 2], out[j, n, 3] = x0, a, x1, b
             n += 1
-    actions[j] = 2 if n == 1 else 3
+    actions[j] = SHRINK if n == 1 else SPLIT
 
 
 def removal_decisions(rects: np.ndarray, scan: Scan, sensor: Pose2D,

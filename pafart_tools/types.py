@@ -7,7 +7,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["Event", "Partition", "Plan", "Pose2D", "Scan", "Step", "StepBatch", "WorldUpdate"]
+__all__ = ["Event", "PartitionCells", "Plan", "Pose2D", "Scan", "Step", "StepBatch", "WorldUpdate"]
 
 
 class Pose2D(NamedTuple):
@@ -113,7 +113,7 @@ class Plan(NamedTuple):
     path: np.ndarray
 
 
-class Partition(NamedTuple):
+class PartitionCells(NamedTuple):
     """Goal mode: the parti-game cells, (n, 4) boxes, whenever they changed."""
 
     stamp_ns: int

@@ -228,7 +228,7 @@ def test_fast_chunk_path_equals_mcaps_ordered_reader(smoke_log: Path, monkeypatc
 def test_goal_mode_log_has_plans_and_partitions(tmp_path: Path) -> None:
     from rosbags.highlevel import AnyReader
 
-    from pafart_tools.types import Partition, Plan
+    from pafart_tools.types import PartitionCells, Plan
 
     path = tmp_path / "goal.mcap"
     record(SCENARIOS["smoke-goal"], path)
@@ -238,7 +238,7 @@ def test_goal_mode_log_has_plans_and_partitions(tmp_path: Path) -> None:
     assert topics["/pafart/plan"] == "nav_msgs/msg/Path"
     assert topics["/pafart/partition"] == "visualization_msgs/msg/MarkerArray"
     plans = [r for r in records if isinstance(r, Plan)]
-    partitions = [r for r in records if isinstance(r, Partition)]
+    partitions = [r for r in records if isinstance(r, PartitionCells)]
     assert plans and partitions
     x0, y0, x1, y1 = 0.0, 0.0, 3.0, 3.0
     cells = partitions[-1].cells

@@ -72,5 +72,5 @@ def test_a_damaged_map_is_one_error(tmp_path: Path) -> None:
     data = bytearray(path.read_bytes())
     data[len(data) // 2:] = b"\x00" * (len(data) - len(data) // 2)
     path.write_bytes(bytes(data))
-    with pytest.raises(LogError, match="map.mcap: damaged map snapshots"):
+    with pytest.raises(LogError, match=r"map\.mcap: damaged map snapshots"):
         read_snapshots(path)

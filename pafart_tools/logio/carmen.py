@@ -245,7 +245,7 @@ def _stamp_value(value: float) -> int:
     return round(value * 1e9)
 
 
-def _parse_line(words: list[str], max_range: float, summary: CarmenSummary):
+def _parse_line(words: list[str], summary: CarmenSummary):
     """ODOM and PARAM lines; other message types are counted as skipped."""
     kind = words[0]
     if kind == "ODOM":
@@ -343,7 +343,7 @@ def _parse_block(first: int, lines: list[str], max_range: float, summary: Carmen
             yield record
             continue
         try:
-            record = _parse_line(line.split(), max_range, summary)
+            record = _parse_line(line.split(), summary)
         except (ValueError, IndexError, OverflowError):
             summary.reject(number)
             continue

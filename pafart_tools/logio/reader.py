@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import LogError
 from ..inputs import regular_file
-from ..types import Event, Partition, Plan, Scan, Step, WorldUpdate
+from ..types import Event, PartitionCells, Plan, Scan, Step, WorldUpdate
 from . import codecs
 from . import contract as c
 from .chunks import chunks_in_order, iter_chunk_messages
@@ -141,7 +141,7 @@ class LogReader:
 
     def records(self, start_ns: int | None = None, stop_ns: int | None = None,
                 roles: set[str] | None = None
-                ) -> Iterator[Step | WorldUpdate | Event | Plan | Partition]:
+                ) -> Iterator[Step | WorldUpdate | Event | Plan | PartitionCells]:
         """Steps, world updates, events, and (goal mode) plans and partitions, with stamps in
         ``[start_ns, stop_ns)``. ``roles`` limits them: scan, ir, odom, truth_pose,
         truth_world, events, plan, partition."""
@@ -170,7 +170,8 @@ class LogReader:
                     yield Plan(t, np.array([(p.pose.position.x, p.pose.position.y)
                                             for p in message.poses]).reshape(-1, 2))
                 elif role == "partition":
-                    yield Partition(t, codecs.outline_boxes(codecs.decode_triangle_points(data)))
+                    cells = codecs.outline_boxes(codecs.decode_triangle_points(data))
+                    yield PartitionCells(t, cells)
                 else:
                     yield _event(t, data, self.path)
         except LogError:

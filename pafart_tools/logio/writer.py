@@ -21,7 +21,7 @@ import numpy as np
 from .. import __version__
 from ..atomic import is_special, temp_file
 from ..errors import LogError
-from ..types import Event, Partition, Plan, Pose2D, Step, StepBatch, WorldUpdate
+from ..types import Event, PartitionCells, Plan, Pose2D, Step, StepBatch, WorldUpdate
 from . import codecs
 from . import contract as c
 
@@ -220,7 +220,7 @@ class LogWriter:
         message = T["nav_msgs/msg/Path"](header=header, poses=poses)
         self.write(c.PLAN, plan.stamp_ns, codecs.serialize(message, "nav_msgs/msg/Path"))
 
-    def write_partition(self, partition: Partition) -> None:
+    def write_partition(self, partition: PartitionCells) -> None:
         self.write(c.PARTITION, partition.stamp_ns, codecs.encode_triangle_marker(
             partition.stamp_ns, "map", "partition", 0, codecs.box_outlines(partition.cells),
             (0.4, 0.4, 0.4, 0.8), marker_type=codecs.LINE_LIST))
@@ -228,7 +228,7 @@ class LogWriter:
     def write_record(self, record) -> None:
         if isinstance(record, Plan):
             self.write_plan(record)
-        elif isinstance(record, Partition):
+        elif isinstance(record, PartitionCells):
             self.write_partition(record)
         elif isinstance(record, StepBatch):
             self.write_batch(record)

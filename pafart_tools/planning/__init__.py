@@ -1,5 +1,6 @@
-"""Section VI: the multiresolution partition, parti-game outcomes and minimax planning, and the
-reference shortest path for metrics. (The step loop, POTF and cell merging are issue 7's rest.)"""
+"""Section VI: the multiresolution partition, parti-game outcomes and minimax planning, the
+step loop with POTF and cell merging (``partigame``), and the reference shortest path for
+metrics (``optimal``)."""
 
 from .minimax import Outcomes, minimax_costs
 from .optimal import shortest_path_length

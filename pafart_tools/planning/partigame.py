@@ -255,7 +255,6 @@ def navigate(game: PartiGame, start: tuple[float, float], mover: Mover,
         k = part.locate(x, y)
         if got_stuck:
             stuck += 1
-            k = i if k == i else k
             if real:
                 game.real_stuck.add((x, y))
         game.outcomes.add(i, j, k)

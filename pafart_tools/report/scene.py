@@ -14,7 +14,7 @@ from ..bundle import Bundle, BundleError, find_log
 from ..logio import open_log
 from ..mapfile import read_snapshots
 from ..perception import sensor_pose
-from ..types import Event, Partition, Plan, Pose2D, Step, WorldUpdate
+from ..types import Event, PartitionCells, Plan, Pose2D, Step, WorldUpdate
 
 __all__ = ["TrialScene", "load_scenes"]
 
@@ -90,7 +90,7 @@ def load_scenes(bundle: Bundle, logs: Sequence[str | Path] = ()) -> list[TrialSc
             elif isinstance(record, Plan):
                 if current is not None:
                     current.plans.append(record.path)
-            elif isinstance(record, Partition):
+            elif isinstance(record, PartitionCells):
                 if current is not None:
                     current.cells = record.cells
             elif isinstance(record, Step):

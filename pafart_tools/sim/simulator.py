@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import cast_rays, disc_clearance
-from ..types import Event, Partition, Plan, Scan, Step, StepBatch, WorldUpdate
+from ..types import Event, PartitionCells, Plan, Scan, Step, StepBatch, WorldUpdate
 from .scenario import Scenario, Trial
 from .world import World
 
@@ -372,7 +372,7 @@ class _Simulation:
                 break
             self._emit(Plan(self.stamp_ns, np.array(plan)))
             if part.version != self._cells_written:
-                self._emit(Partition(self.stamp_ns, np.array(list(part.leaves().values()))))
+                self._emit(PartitionCells(self.stamp_ns, np.array(list(part.leaves().values()))))
                 self._cells_written = part.version
             i = part.locate(min(max(robot.ox, x0), x1), min(max(robot.oy, y0), y1))
             J = game.values()
