@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import ctypes
 import os
+import subprocess
 from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-from conftest import PAPER, SCENARIOS
+from conftest import PAFART, PAPER, SCENARIOS, error_lines
 from conftest import TINY_SCENARIO as BASE
 
 from cli.main import cli
@@ -97,12 +99,25 @@ def test_navigation_table_is_validated(tmp_path: Path) -> None:
         result.stderr
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root can write into read-only directories")
+def _as_an_ordinary_user() -> None:
+    """In the child, before exec: root without CAP_DAC_OVERRIDE and CAP_DAC_READ_SEARCH obeys
+    file permissions like any user (CI runs as root)."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    for capability in (1, 2):
+        if libc.prctl(24, capability, 0, 0, 0) != 0:  # PR_CAPBSET_DROP
+            raise OSError(ctypes.get_errno(), "prctl(PR_CAPBSET_DROP)")
+
+
 def test_unwritable_output_leaves_no_file(tmp_path: Path) -> None:
     locked = tmp_path / "locked"
     locked.mkdir(mode=0o500)
-    result = CliRunner().invoke(cli, ["record", "smoke", "-o", str(locked / "x.mcap")])
-    assert result.exit_code == 2 and list(locked.iterdir()) == []
+    result = subprocess.run([*PAFART, "record", "smoke", "-o", str(locked / "x.mcap")],
+                            capture_output=True, text=True, timeout=600, check=False,
+                            preexec_fn=_as_an_ordinary_user if os.geteuid() == 0 else None)
+    assert result.returncode == 2, result.stderr
+    assert error_lines(result.stderr) == [f"pafart: error: {locked / 'x.mcap'}: cannot write "
+                                          "here: Permission denied"]
+    assert list(locked.iterdir()) == []
 
 
 def test_output_in_missing_directory_leaves_nothing(tmp_path: Path) -> None:

@@ -347,3 +347,22 @@ def test_bad_category_index_is_refused() -> None:
     for j in (-1, 1, 1.0):
         with pytest.raises(ValueError, match="category index"):
             net.prune(j)
+
+
+@pytest.mark.parametrize(("stream", "rho"), [("uniform", 0.9), ("uniform", 0.97),
+                                             ("noisy walls", 0.99)])
+def test_learning_equals_artlib_fuzzy_art(stream: str, rho: float) -> None:
+    """An independent Fuzzy ART (artlib's, fast learning: beta = 1) learns the same categories,
+    bit for bit and in the same order, on a prefix of a stream (artlib is slow: 1.5 ms a point)."""
+    from artlib import FuzzyART
+
+    rng = np.random.default_rng(8)
+    x = rng.random((1500, 2)) if stream == "uniform" else \
+        wall_stream(1500, rng, noise=0.002)
+    reference = FuzzyART(rho=rho, alpha=0.001, beta=1.0)
+    reference.fit(np.concatenate([x, 1.0 - x], axis=1), max_iter=1, leave_progress_bar=False)
+    net = PAFARTNA(dim=2, rho=rho, alpha=0.001)
+    net.learn_many(x)
+    assert net.n_categories == len(reference.W) > 10
+    assert np.array_equal(net.weights, np.array(reference.W))
+

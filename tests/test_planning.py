@@ -275,3 +275,21 @@ def test_array_minimax_equals_the_reference(splits: int, seed: int, unit: bool) 
                              game.cost)
     assert game.values() == expected
 
+
+
+def test_plan_evaluation_judges_the_plan_in_the_true_world() -> None:
+    """A wall with a gap at its top between start and goal: planned on a map that knows the
+    wall, the plan goes round it and is collision-free and no shorter than the true shortest
+    path; planned on an empty map it goes straight through the wall, and is judged a collision."""
+    from pafart_tools.planning.evaluate import evaluate_plan
+
+    bounds, gap = (0.0, 0.0, 4.0, 4.0), 0.25
+    wall = np.array([[1.8, 0.0, 2.2, 3.0]])
+    start, goal = (0.5, 0.5), (3.2, 0.3, 3.8, 0.9)
+    knows = evaluate_plan(wall, start, goal, bounds, gap, wall)
+    assert knows["plan_success"] and knows["plan_collision_free"]
+    to_goal = shortest_path_length(start, (3.2, 0.5), wall, bounds, gap)  # to the region's edge
+    assert knows["plan_length"] >= to_goal - 1e-6 and knows["plan_length"] > 5.0
+    blind = evaluate_plan(np.empty((0, 4)), start, goal, bounds, gap, wall)
+    assert blind["plan_success"] and not blind["plan_collision_free"]
+    assert blind["plan_length"] < 3.5
