@@ -157,15 +157,41 @@ def test_no_real_aim_before_a_predictive_arrival(name: str) -> None:
 def test_with_a_perfect_map_no_real_stuck_occurs(monkeypatch) -> None:
     """POTF on a model that is the true world, grown by more than the robot's radius plus its
     stopping distance: the real robot never detects an obstacle ahead."""
+    from pafart_tools.models import MapEvent
+    from pafart_tools.planning.navigator import Navigator
     from pafart_tools.sim import simulator
 
+    worlds = []
+
+    class Watched(simulator.World):  # the simulator's world, as it changes
+        def __init__(self, *args) -> None:
+            super().__init__(*args)
+            worlds.append(self)
+
+    class TrueMap:
+        """The world as it is; what left it is freed, as PAFARTNA frees a pruned FAR."""
+
+        n_categories = model_bytes = 0
+
+        def __init__(self) -> None:
+            self.known: set = set()
+
+        def update(self, step, pose) -> list:
+            now = {tuple(b) for b in worlds[-1].boxes.tolist()}
+            gone, self.known = self.known - now, now
+            return [MapEvent("pruned", 0, box, (box,)) for box in sorted(gone)]
+
+        def rects(self) -> np.ndarray:
+            return worlds[-1].boxes
+
+    monkeypatch.setattr(simulator, "World", Watched)
     sc = load_scenario(SCENARIOS["exp3-five-trials-goal"])
     gap = sc.robot.radius + sc.robot.stop_distance + 0.05
     sc = dataclasses.replace(sc, navigation=dataclasses.replace(
         sc.navigation, sbg=gap / sc.robot.radius))
-    monkeypatch.setattr(simulator._Simulation, "_grown_fars",
-                        lambda self: self.world.boxes + np.array([-gap, -gap, gap, gap]))
+    brain = Navigator(TrueMap(), sc.bounds, sc.navigation, sc.robot.radius,
+                      sc.robot.stop_distance)
     summary = SimSummary()
-    for _ in simulate(sc, summary=summary):
+    for _ in simulate(sc, summary=summary, brain=brain):
         pass
     assert all(t["success"] and t["stuck_count"] == 0 for t in summary.trials), summary.trials

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -20,7 +20,8 @@ from ..geometry import disc_clearance
 from .minimax import Outcomes, minimax_costs_arrays
 from .partition import Partition
 
-__all__ = ["BoxWorldMover", "Mover", "NavigationResult", "PartiGame", "navigate"]
+__all__ = ["Aim", "BoxWorldMover", "Mover", "NavigationResult", "Outcome", "PartiGame", "navigate",
+           "step_loop"]
 
 _EPS = 1e-9
 
@@ -225,37 +226,90 @@ def _meets_any(box, regions, grow: float = 0.0) -> bool:
                and r[1] - grow <= box[3] and box[1] <= r[3] + grow for r in regions)
 
 
-def navigate(game: PartiGame, start: tuple[float, float], mover: Mover,
-             max_aims: int = 2000, real: bool = True) -> NavigationResult:
-    """The step loop from ``start`` to the goal cell: plan, aim at a neighbour, record the
-    outcome, split when the current cell is losing. Fails (no hang) when nothing can split or
-    after ``max_aims`` aims."""
+class Aim(NamedTuple):
+    """One aim of the step loop: from ``start`` in ``cell`` toward the centre of ``neighbour``,
+    leaving the cell's box ``cell_box``."""
+
+    cell: int
+    neighbour: int
+    start: tuple[float, float]
+    target: tuple[float, float]
+    cell_box: tuple[float, float, float, float]
+
+
+# What the robot reports after an aim: where it is (as it believes) and whether it got stuck.
+Outcome = tuple[float, float, bool]
+
+
+def step_loop(game: PartiGame, start: tuple[float, float], max_aims: int = 2000,
+              real: bool = True,
+              before_aim: Callable[[float, float], str | None] | None = None,
+              expired: Callable[[], bool] | None = None
+              ) -> Generator[Aim, Outcome, NavigationResult]:
+    """The parti-game step loop from ``start`` to the goal cell, as a generator: it yields each
+    ``Aim`` and is sent back the ``Outcome``; its return value is the ``NavigationResult``.
+    Plan, aim at a neighbour, record the outcome, split when the current cell is losing; fails
+    (no hang) when nothing can split, after ``max_aims`` aims, or once ``expired()``.
+
+    The one loop of both modes: predictive runs drive it with a ``BoxWorldMover``
+    (``navigate``), the robot with its real motion (``planning.navigator``), which also
+    passes ``before_aim(x, y)`` (POTF and merging: a reason to give up, or None). Positions outside
+    the partition (odometry drift) are located at the nearest point of its bounds.
+    """
     x, y = start
     path = [(x, y)]
     aims = splits = stuck = 0
     part = game.partition
-    while aims < max_aims:
-        i = part.locate(x, y)
+    x0, y0, x1, y1 = game.bounds
+
+    def cell() -> int:
+        return part.locate(min(max(x, x0), x1), min(max(y, y0), y1))
+
+    def result(success: bool, reason: str = "") -> NavigationResult:
+        return NavigationResult(success, path, aims, splits, stuck, reason)
+
+    while True:
+        if expired is not None and expired():
+            return result(False, "time limit")
+        if aims >= max_aims:
+            return result(False, "aim limit")
+        i = cell()
         if i == game.goal_cell:
-            return NavigationResult(True, path, aims, splits, stuck)
+            return result(True)
+        if before_aim is not None:
+            reason = before_aim(x, y)
+            if reason:
+                return result(False, reason)
+            i = cell()  # merging may have changed the cells
         J = game.values()
         if math.isinf(J[i]):
             done = game.split_losing(J)
             if not done:
-                return NavigationResult(False, path, aims, splits, stuck, "nothing to split")
+                return result(False, "nothing to split")
             splits += len(done)
             continue
         j = game.choose(i, J)
         if j is None:
-            return NavigationResult(False, path, aims, splits, stuck, "no action")
-        tx, ty = part.centre(j)
-        x, y, got_stuck = mover.move(x, y, tx, ty, part.box(i))
+            return result(False, "no action")
+        x, y, got_stuck = yield Aim(i, j, (x, y), part.centre(j), part.box(i))
         aims += 1
         path.append((x, y))
-        k = part.locate(x, y)
+        k = cell()
         if got_stuck:
             stuck += 1
             if real:
                 game.real_stuck.add((x, y))
         game.outcomes.add(i, j, k)
-    return NavigationResult(False, path, aims, splits, stuck, "aim limit")
+
+
+def navigate(game: PartiGame, start: tuple[float, float], mover: Mover,
+             max_aims: int = 2000, real: bool = True) -> NavigationResult:
+    """``step_loop`` driven by ``mover`` (a predictive run of POTF, or a whole simulated
+    navigation among known boxes)."""
+    loop = step_loop(game, start, max_aims, real)
+    try:
+        aim = next(loop)
+        while True:
+            aim = loop.send(mover.move(*aim.start, *aim.target, aim.cell_box))
+    except StopIteration as done:
+        return done.value

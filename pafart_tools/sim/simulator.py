@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import cast_rays, disc_clearance
+from ..planning.navigator import Controller, Navigator
 from ..types import Event, PartitionCells, Plan, Scan, Step, StepBatch, WorldUpdate
 from .scenario import Scenario, Trial
 from .world import World
@@ -68,13 +69,11 @@ def _wrap(angle: float) -> float:
 
 
 def simulate(
-    scenario: Scenario, seed: int | None = None, summary: SimSummary | None = None
+    scenario: Scenario, seed: int | None = None, summary: SimSummary | None = None,
+    brain: Controller | None = None,
 ) -> Iterator[Step | Event | WorldUpdate]:
-    """Yield the log's records in time order: steps, world updates and events.
-
-    Raises ``ScenarioError`` for a trial without waypoints (goal mode needs the navigator).
-    """
-    for item in simulate_batches(scenario, seed, summary):
+    """Yield the log's records in time order: steps, world updates and events."""
+    for item in simulate_batches(scenario, seed, summary, brain):
         if isinstance(item, StepBatch):
             yield from item.steps()
         else:
@@ -82,21 +81,26 @@ def simulate(
 
 
 def simulate_batches(
-    scenario: Scenario, seed: int | None = None, summary: SimSummary | None = None
+    scenario: Scenario, seed: int | None = None, summary: SimSummary | None = None,
+    brain: Controller | None = None,
 ) -> Iterator[StepBatch | Event | WorldUpdate]:
     """As ``simulate``, with consecutive steps grouped into ``StepBatch`` arrays.
 
-    A trial with waypoints drives them; a trial without navigates to its goal (goal mode):
-    parti-game with POTF on the map an online ``MapLearner`` learns from the robot's own
-    sensors, kept, with the outcome database, from trial to trial.
+    A trial with waypoints drives them; a trial without navigates to its goal (goal mode),
+    steered by ``brain`` (by default ``Navigator.for_scenario``: parti-game with POTF on the
+    map the ``[navigation]`` model learns from the robot's own sensors, kept from trial to
+    trial); the simulator only moves the robot where the brain aims and senses the world.
     """
+    if brain is None and any(t.waypoints is None for t in scenario.trials):
+        brain = Navigator.for_scenario(scenario)
     sim = _Simulation(scenario, scenario.seed if seed is None else seed,
-                      summary if summary is not None else SimSummary())
+                      summary if summary is not None else SimSummary(), brain)
     yield from sim.run()
 
 
 class _Simulation:
-    def __init__(self, scenario: Scenario, seed: int, summary: SimSummary) -> None:
+    def __init__(self, scenario: Scenario, seed: int, summary: SimSummary,
+                 brain: Controller | None) -> None:
         self.sc = scenario
         self.summary = summary
         laser_ss, ir_ss, odom_ss = np.random.SeedSequence(seed).spawn(3)
@@ -109,16 +113,7 @@ class _Simulation:
         self.laser_angles = lz.angle_min + lz.angle_increment * np.arange(lz.beams)
         self.ir_angles = scenario.ir.angle_increment * np.arange(scenario.ir.count)
         self.stamp_ns = 0
-        self.games: dict = {}
-        self._removed: list = []
-        self._cells_written = -1
-        self.learner = None
-        if any(t.waypoints is None for t in scenario.trials):
-            from ..models import create_model
-            from ..types import Pose2D
-
-            self.learner = create_model(scenario.navigation.model, scenario.bounds, {},
-                                        Pose2D(*scenario.laser.mount))
+        self.brain = brain
         self._pending: list[tuple] = []
         empty = np.empty(0)
         self._laser_template = Scan(0, empty, lz.angle_min, lz.angle_increment, 0.0,
@@ -297,16 +292,8 @@ class _Simulation:
         allowed = self._allowed(robot)
         step_len = spec.max_speed * spec.dt
         while remaining > _EPS:
-            if self._world_changed:
-                allowed = self._allowed(robot)
-                self._world_changed = False
-            s = min(step_len, remaining)
-            blocked = s > allowed
-            if blocked:
-                s = max(allowed, 0.0)
-            self._move(robot, s)
+            s, allowed, blocked = self._straight(robot, min(step_len, remaining), allowed)
             remaining -= s
-            allowed -= s
             if not self._tick(robot, deadline):
                 return "timeout"
             if blocked:
@@ -316,107 +303,35 @@ class _Simulation:
     # ---- goal mode ---------------------------------------------------------------------------
 
     def _learn_last(self, robot: _Robot) -> None:
-        """Feed the step just sampled to the online map learner."""
+        """Tell the brain what the sensors saw at the step just sampled."""
         self._flush()
-        batch = self._queue[-1]
-        step = batch.steps()[-1]
-        events = self.learner.update(step, step.odom)
-        self._removed += [region for e in events for region in e.freed]
-
-    def _grown_fars(self) -> np.ndarray:
-        gap = self.sc.navigation.sbg * self.sc.robot.radius
-        return self.learner.rects() + np.array([-gap, -gap, gap, gap])
+        self.brain.observe(self._queue[-1].steps()[-1])
 
     def _navigate(self, index: int, trial: Trial, robot: _Robot, deadline: int) -> dict:
-        from ..planning.partigame import BoxWorldMover, PartiGame, navigate
-
-        nav, spec = self.sc.navigation, self.sc.robot
-        game = self.games.get(trial.goal)
-        if game is None:
-            game = self.games[trial.goal] = PartiGame(self.sc.bounds, trial.goal,
-                                                      nav.min_cell_size, nav.unit_cost,
-                                                      nav.initial_splits)
-        x0, y0, x1, y1 = self.sc.bounds
-        gap = nav.sbg * spec.radius
-        inner = (x0 + gap, y0 + gap, x1 - gap, y1 - gap)
+        """Drive the brain's aims with the simulated robot until it stops the trial."""
         self._learn_last(robot)
-        counts = {"real_aims": 0, "predictive_aims": 0, "splits": 0, "merges": 0,
-                  "stuck_count": 0}
-        part = game.partition
-        success, reason = False, "time limit"
-        while self.stamp_ns < deadline:
-            if counts["real_aims"] >= nav.max_aims:
-                reason = "aim limit"
-                break
-            i = part.locate(min(max(robot.ox, x0), x1), min(max(robot.oy, y0), y1))
-            if i == game.goal_cell:
-                success, reason = True, ""
-                break
-            if self._removed:
-                counts["merges"] += self._simplify(game, gap)
-            previous, plan = None, None
-            for _ in range(nav.potf_max_runs):  # POTF: explore the model before the world
-                mover = BoxWorldMover(self._grown_fars(), inner, 1e-6, stop_distance=0.05,
-                                      ignore_touching=True)
-                run = navigate(game, (robot.ox, robot.oy), mover, max_aims=500, real=False)
-                counts["predictive_aims"] += run.aims
-                counts["splits"] += run.splits
-                cells = [part.locate(*p) for p in run.path]
-                if run.success:
-                    plan = run.path
-                if run.success and cells == previous:
-                    break
-                previous = cells if run.success else None
-            if plan is None:  # POTF: the real robot moves only after a predictive arrival
-                reason = "no predictive arrival"
-                break
-            self._emit(Plan(self.stamp_ns, np.array(plan)))
-            if part.version != self._cells_written:
-                self._emit(PartitionCells(self.stamp_ns, np.array(list(part.leaves().values()))))
-                self._cells_written = part.version
-            i = part.locate(min(max(robot.ox, x0), x1), min(max(robot.oy, y0), y1))
-            J = game.values()
-            if math.isinf(J[i]):
-                done = game.split_losing(J)
-                counts["splits"] += len(done)
-                if not done:
-                    reason = "nothing to split"
-                    break
-                continue
-            j = game.choose(i, J)
-            if j is None:
-                reason = "no action"
-                break
-            outcome = self._aim(robot, part.centre(j), part.box(i), deadline)
-            counts["real_aims"] += 1
-            k = part.locate(min(max(robot.ox, x0), x1), min(max(robot.oy, y0), y1))
-            if outcome == "stuck":
-                counts["stuck_count"] += 1
-                game.real_stuck.add((robot.ox, robot.oy))
-                self._emit(Event(self.stamp_ns, "stuck", {
-                    "trial": index, "pose": [robot.x, robot.y, robot.theta],
-                    "aim": [i, j]}))
-            game.outcomes.add(i, j, k)
-            if outcome == "timeout":
-                break
-        return {**counts, "success": success, "timed_out": reason == "time limit",
-                "reason": reason, "cells": len(part)}
+        run = self.brain.trial(trial.goal, (robot.ox, robot.oy),
+                               lambda: self.stamp_ns >= deadline, self._log_plan)
+        stuck = 0
+        try:
+            aim = next(run)
+            while True:
+                outcome = self._aim(robot, aim.target, aim.cell_box, deadline)
+                if outcome == "stuck":
+                    stuck += 1
+                    self._emit(Event(self.stamp_ns, "stuck", {
+                        "trial": index, "pose": [robot.x, robot.y, robot.theta],
+                        "aim": [aim.cell, aim.neighbour]}))
+                aim = run.send((robot.ox, robot.oy, outcome == "stuck"))
+        except StopIteration as done:
+            result = dict(done.value)
+        result.setdefault("stuck_count", stuck)
+        return result
 
-    def _simplify(self, game, gap: float) -> int:
-        """FARs were removed or shrunk since the last plan (at a trial start too): the world got
-        simpler there. What parti-game learned about cells meeting those regions is void, and
-        cells there merge (Section VI); returns the number of merges."""
-        spec = self.sc.robot
-        regions = [(x0 - gap, y0 - gap, x1 + gap, y1 + gap) for x0, y0, x1, y1 in self._removed]
-        self._removed = []
-        game.forget_regions(regions, spec.radius + spec.stop_distance)
-        fars = self._grown_fars()
-
-        def blocked(box) -> bool:
-            return bool(((fars[:, 0] < box[2]) & (fars[:, 2] > box[0])
-                         & (fars[:, 1] < box[3]) & (fars[:, 3] > box[1])).any())
-
-        return len(game.merge_free(blocked, regions))
+    def _log_plan(self, path: np.ndarray, cells: np.ndarray | None) -> None:
+        self._emit(Plan(self.stamp_ns, path))
+        if cells is not None:
+            self._emit(PartitionCells(self.stamp_ns, cells))
 
     def _aim(self, robot: _Robot, target, cell_box, deadline: int) -> str:
         """A real aim: turn toward the target, drive straight until the robot (by its
@@ -434,17 +349,10 @@ class _Simulation:
         step_len = spec.max_speed * spec.dt
         overshoot = 1e-6
         while True:
-            if self._world_changed:
-                allowed = self._allowed(robot)
-                self._world_changed = False
             remaining = math.hypot(tx - robot.ox, ty - robot.oy)
             exit_at = _exit_distance(robot.ox, robot.oy, robot.otheta, cell_box) + overshoot
-            s = min(step_len, remaining, exit_at)
-            blocked = s > allowed
-            if blocked:
-                s = max(allowed, 0.0)
-            self._move(robot, s)
-            allowed -= s
+            s, allowed, blocked = self._straight(robot, min(step_len, remaining, exit_at),
+                                                 allowed)
             if not self._tick(robot, deadline):
                 return "timeout"
             self._learn_last(robot)
@@ -459,6 +367,19 @@ class _Simulation:
                 # Odometry noise fell short of the edge: drive on until the robot believes it
                 # has left (else the aim would be recorded as staying in its own cell).
                 overshoot = 1e-3
+
+    def _straight(self, robot: _Robot, s: float, allowed: float) -> tuple[float, float, bool]:
+        """Drive straight ``s`` m, less if the robot would come closer than its stop distance
+        to an obstacle ahead (``allowed``: how far it may go, refreshed if the world changed).
+        Returns the distance driven, what is still allowed after it, and whether it stopped."""
+        if self._world_changed:
+            allowed = self._allowed(robot)
+            self._world_changed = False
+        blocked = s > allowed
+        if blocked:
+            s = max(allowed, 0.0)
+        self._move(robot, s)
+        return s, allowed - s, blocked
 
     def _allowed(self, robot: _Robot) -> float:
         spec = self.sc.robot
