@@ -25,6 +25,7 @@ from pafart_tools.perception import (
     PerceptionParams,
     removal_decisions,
     scan_points,
+    sector_beams,
     slice_is_free,
 )
 from pafart_tools.types import Pose2D, Scan, Step
@@ -206,12 +207,93 @@ def test_fig5_object_inside_p0_keeps_the_far() -> None:
     assert removal_decisions(far, _scan(ranges), ORIGIN, PARAMS) == []
 
 
-def test_decisions_equal_the_brute_force_over_sectors() -> None:
-    """The one-pass kernel (with its footprint pre-filter) against a plain per-FAR, per-sector
-    evaluation of the same rules on random FARs and scans of a 360° laser."""
-    from pafart_tools.perception import _analyse_far, sector_beams
+def _reference_decisions(rects, scan: Scan, sensor: Pose2D, params: PerceptionParams):
+    """Section V written again from the paper, with shapely and plain math, sector by sector:
+    a FAR inside the sector's triangle A whose slice Γ is free is pruned; else its largest
+    strip P0 inside A (full height cut in x, or full width cut in y; the larger area, then the
+    longer cut) with a free Γ is cut away, keeping the remainders of at least ``min_cut``."""
+    import shapely
 
+    angles, ranges = scan.angles_rad, scan.ranges_m
+    reach = min(scan.range_max, params.perceptual_range)
+    half = abs(scan.angle_increment) / 2
+
+    def direction(a: float) -> tuple[float, float]:
+        return math.cos(sensor.theta + a), math.sin(sensor.theta + a)
+
+    def gamma_free(box, k0: int, k1: int) -> bool:
+        mid = (angles[k0] + angles[k1]) / 2
+        corners = [(box[i], box[j]) for i, j in ((0, 1), (2, 1), (2, 3), (0, 3))]
+        rel = [math.remainder(math.atan2(y - sensor.y, x - sensor.x) - sensor.theta - mid,
+                              2 * math.pi) + mid for x, y in corners
+               if (x, y) != (sensor.x, sensor.y)]
+        radius = max(math.dist((x, y), (sensor.x, sensor.y)) for x, y in corners)
+        inside = [k for k in range(k0, k1 + 1)
+                  if angles[k] + half >= min(rel) and angles[k] - half <= max(rel)]
+        return bool(inside) and all(ranges[k] > radius + params.removal_margin
+                                    for k in inside)
+
+    def strip(A, box, axis: int):
+        x0, y0, x1, y1 = box
+        spans = []
+        for c in ((y0, y1) if axis == 0 else (x0, x1)):
+            line = shapely.LineString([(-1e6, c), (1e6, c)] if axis == 0 else
+                                      [(c, -1e6), (c, 1e6)])
+            cut = A.intersection(line)
+            if cut.is_empty:
+                return None
+            lo, hi = (cut.bounds[0], cut.bounds[2]) if axis == 0 else (cut.bounds[1],
+                                                                          cut.bounds[3])
+            spans.append((lo, hi))
+        lo = max(spans[0][0], spans[1][0], x0 if axis == 0 else y0)
+        hi = min(spans[0][1], spans[1][1], x1 if axis == 0 else y1)
+        return None if lo > hi else (lo, hi)
+
+    decisions = {}
+    for k0, k1 in sector_beams(len(ranges), scan.angle_increment, params.sector_deg):
+        ox, oy = sensor.x, sensor.y
+        (ax, ay), (bx, by) = direction(angles[k0]), direction(angles[k1])
+        A = shapely.Polygon([(ox, oy), (ox + reach * ax, oy + reach * ay),
+                             (ox + reach * bx, oy + reach * by)])
+        for j, box in enumerate(map(tuple, rects)):
+            if j in decisions:
+                continue
+            if A.buffer(1e-9).covers(shapely.box(*box)):
+                if gamma_free(box, k0, k1):
+                    decisions[j] = (PRUNE, None, None)
+                continue
+            candidates = []
+            for axis in (0, 1):
+                span = strip(A, box, axis)
+                if span is not None:
+                    other = box[3] - box[1] if axis == 0 else box[2] - box[0]
+                    candidates.append(((span[1] - span[0]) * other, span[1] - span[0], axis,
+                                       span))
+            if not candidates:
+                continue
+            _, cut, axis, (clo, chi) = max(candidates, key=lambda c: (c[0], c[1]))
+            p0 = (clo, box[1], chi, box[3]) if axis == 0 else (box[0], clo, box[2], chi)
+            if cut < params.min_cut or not gamma_free(p0, k0, k1):
+                continue
+            lo, hi = (box[0], box[2]) if axis == 0 else (box[1], box[3])
+            if clo <= lo and chi >= hi:
+                continue
+            parts = [(a, b) for a, b in ((lo, clo), (chi, hi)) if b - a >= params.min_cut]
+            if not parts:
+                decisions[j] = (PRUNE, None, None)
+                continue
+            boxes = [(a, box[1], b, box[3]) if axis == 0 else (box[0], a, box[2], b)
+                     for a, b in parts]
+            decisions[j] = (SHRINK if len(boxes) == 1 else SPLIT, boxes[0],
+                            boxes[1] if len(boxes) == 2 else None)
+    return decisions
+
+
+def test_decisions_equal_an_independent_reference() -> None:
+    """The one-pass kernel (footprint pre-filter, sector windows, its own geometry) against
+    ``_reference_decisions`` on random FARs and scans of a 360° laser."""
     rng = np.random.default_rng(4)
+    compared = {PRUNE: 0, SHRINK: 0, SPLIT: 0}
     for _ in range(40):
         n = 360
         scan = Scan(0, np.where(rng.random(n) < 0.5, np.inf, rng.uniform(0.2, 4.0, n)),
@@ -220,18 +302,17 @@ def test_decisions_equal_the_brute_force_over_sectors() -> None:
         rects = np.column_stack([corner, corner + rng.uniform(0, 0.6, (60, 2))])
         sensor = Pose2D(0.1, -0.2, float(rng.uniform(-3, 3)))
         got = {d.index: d for d in removal_decisions(rects, scan, sensor, PARAMS)}
-        angles = scan.angles_rad
-        for j in range(len(rects)):
-            actions, out = np.zeros(len(rects), dtype=np.int64), np.zeros((len(rects), 2, 4))
-            for k0, k1 in sector_beams(n, scan.angle_increment, 30.0):
-                tri = laser_triangle(sensor.x, sensor.y, sensor.theta, angles[k0], angles[k1],
-                                     4.0)
-                _analyse_far(j, rects, tri, sensor.x, sensor.y, sensor.theta, angles,
-                             scan.ranges_m, k0, k1, abs(scan.angle_increment) / 2, 0.05, 0.01,
-                             actions, out)
-                if actions[j]:
-                    break
-            assert (got[j].action if j in got else 0) == actions[j]
+        expected = _reference_decisions(rects, scan, sensor, PARAMS)
+        assert sorted(got) == sorted(expected)
+        for j, (action, keep, new) in expected.items():
+            d = got[j]
+            assert d.action == action
+            for mine, theirs in ((d.keep, keep), (d.new, new)):
+                assert (mine is None) == (theirs is None)
+                if theirs is not None:
+                    assert np.allclose(mine, theirs, rtol=0, atol=1e-9)
+            compared[action] += 1
+    assert min(compared.values()) >= 5, compared  # every kind of decision was exercised
 
 
 # ---- points and the learner -----------------------------------------------------------------
