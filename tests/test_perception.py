@@ -26,6 +26,7 @@ from pafart_tools.perception import (
     removal_decisions,
     scan_points,
     sector_beams,
+    sensor_pose,
     slice_is_free,
 )
 from pafart_tools.types import Pose2D, Scan, Step
@@ -375,3 +376,86 @@ def test_world_boxes_equal_the_scaled_rectangles() -> None:
     learner._rects = None
     expected = learner.scaling.rects_to_world(learner.net.rectangles())
     assert np.array_equal(learner.rects(), expected)
+
+
+@settings(max_examples=200, deadline=None)
+@given(_coord, _coord, st.floats(-10, 10), _coord, _coord, st.floats(-10, 10))
+def test_sensor_pose_is_the_mount_rotated_by_the_robot(x, y, theta, mx, my, mtheta) -> None:
+    got = sensor_pose(Pose2D(x, y, theta), Pose2D(mx, my, mtheta))
+    rotation = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+    expected = np.array([x, y]) + rotation @ np.array([mx, my])
+    assert np.allclose([got.x, got.y], expected, rtol=0, atol=1e-12)
+    assert got.theta == theta + mtheta
+
+
+def _reference_points(scan: Scan, sensor: Pose2D, params: PerceptionParams) -> np.ndarray:
+    """scan_points from its definition, one beam at a time: on a dense scan (more than two
+    beams, at most 2° apart) a beam whose two neighbours lie on its surface (all three within
+    filter_distance) takes their median; returns outside [min_range, range_max] go; then a
+    return with no valid neighbour on its surface (nearer than filter_distance, or than the
+    spacing of beams meeting a surface at 10° incidence) is dropped as isolated."""
+    scan = scan.counter_clockwise()
+    r, n, inc = list(scan.ranges_m), len(scan.ranges_m), scan.angle_increment
+    dense = n > 2 and abs(inc) <= math.radians(2.0)
+    filtered = list(r)
+    if params.filter_median and dense:
+        for k in range(1, n - 1):
+            three = r[k - 1 : k + 2]
+            if all(math.isfinite(v) for v in three) and max(three) - min(three) <= \
+                    params.filter_distance:
+                filtered[k] = sorted(three)[1]
+    low = max(params.min_range, scan.range_min)
+    valid = [math.isfinite(v) and low <= v <= scan.range_max for v in filtered]
+    points = [(sensor.x + v * math.cos(sensor.theta + scan.angle_min + inc * k),
+               sensor.y + v * math.sin(sensor.theta + scan.angle_min + inc * k))
+              for k, v in enumerate(filtered)]
+    grazing = 1.0 / math.sin(math.radians(10.0))
+    keep = []
+    for k in range(n):
+        if not valid[k]:
+            continue
+        isolated = params.filter_isolated and dense and not any(
+            0 <= j < n and valid[j] and math.dist(points[j], points[k]) <= max(
+                params.filter_distance, grazing * filtered[k] * abs(inc),
+                grazing * filtered[j] * abs(inc))
+            for j in (k - 1, k + 1))
+        if not isolated:
+            keep.append(points[k])
+    return np.array(keep).reshape(-1, 2)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(1, 40), st.sampled_from([0.5, 1.0, 2.0, 5.0]), st.booleans(),
+       st.booleans(), st.floats(0.0, 0.5), st.integers(0, 2**32 - 1), st.booleans())
+def test_scan_points_equal_their_definition(n, spacing_deg, median, isolated, min_range,
+                                            seed, clockwise) -> None:
+    rng = np.random.default_rng(seed)
+    ranges = 1.0 + np.cumsum(rng.normal(0.0, 0.03, n))  # a surface, with jumps and gaps
+    ranges[rng.random(n) < 0.15] += rng.uniform(0.2, 1.0)
+    ranges[rng.random(n) < 0.1] = np.inf
+    inc = math.radians(spacing_deg) * (-1 if clockwise else 1)
+    scan = Scan(0, ranges, 0.3, inc, 0.0, 1.5, "laser")
+    params = PerceptionParams(filter_median=median, filter_isolated=isolated, min_range=min_range)
+    sensor = Pose2D(0.2, -0.1, 0.7)
+    got, expected = scan_points(scan, sensor, params), _reference_points(scan, sensor, params)
+    assert got.shape == expected.shape
+    assert np.allclose(got, expected, rtol=0, atol=1e-12)
+
+
+def test_points_on_the_edge_of_fart_space_are_kept_and_outside_counted() -> None:
+    from pafart_tools.perception import _to_unit
+
+    points = np.array([[0.0, 0.0], [2.0, 2.0], [1.0, 0.5], [-1e-9, 0.5], [0.5, 2.0 + 1e-9],
+                       [0.5, 0.5]])
+    inside, dropped = _to_unit(points, 0.0, 0.0, 0.5)
+    assert np.array_equal(inside, [[0.0, 0.0], [1.0, 1.0], [0.5, 0.25], [0.25, 0.25]])
+    assert dropped == 2
+
+
+def test_a_scan_of_two_beams_is_too_sparse_to_filter() -> None:
+    """Filtering needs more than two beams: with two, both returns stay though they are far
+    apart; with a third beside the first, the far one goes as isolated."""
+    two = Scan(0, np.array([1.0, 1.4]), 0.0, math.radians(1.0), 0.0, 4.0, "laser")
+    assert len(scan_points(two, ORIGIN, PARAMS)) == 2
+    three = Scan(0, np.array([1.0, 1.0, 1.4]), 0.0, math.radians(1.0), 0.0, 4.0, "laser")
+    assert len(scan_points(three, ORIGIN, PARAMS)) == 2
