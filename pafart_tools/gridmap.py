@@ -87,6 +87,7 @@ def grid(bounds, settings: Mapping[str, Any], laser_mount: Pose2D) -> GridModel:
 
 
 grid.parameters = {name: getattr(GridParams(), name) for name in GridParams.__dataclass_fields__}
+grid.ranges = {name: text for name, (_, _, text) in PARAMETER_RANGES.items()}
 
 
 

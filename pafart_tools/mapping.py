@@ -245,3 +245,4 @@ def fartna(bounds, settings: Mapping[str, Any], laser_mount: Pose2D) -> MapLearn
 
 
 pafartna.parameters = fartna.parameters = {f.name: f.default for f in fields(LearnerParams)}
+pafartna.ranges = fartna.ranges = {name: text for name, (_, _, text) in PARAMETER_RANGES.items()}

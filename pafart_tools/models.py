@@ -27,7 +27,8 @@ from .errors import ConfigError
 from .types import Pose2D, Step
 
 __all__ = ["BUILTIN_MODELS", "ENTRY_POINT_GROUP", "MapEvent", "MapModel", "ModelSpec",
-           "available_models", "create_model", "model_spec", "register_model"]
+           "available_models", "create_model", "model_spec", "parameters_markdown",
+           "register_model"]
 
 ENTRY_POINT_GROUP = "pafart.models"
 BUILTIN_MODELS = ("pafartna", "fartna", "grid")  # what pafart demo compares
@@ -172,3 +173,19 @@ def create_model(name: str, bounds, settings: Mapping[str, Any] | None = None,
         raise ConfigError(f"model {name} ({spec.target}) is not a MapModel: it has no "
                           f"{', '.join(missing)}")
     return model
+
+
+def parameters_markdown(names: list[str] | None = None) -> str:
+    """docs/parameters.md's tables: each model's parameters, defaults and allowed ranges (a
+    factory may declare ``ranges``: name -> the range as its errors state it)."""
+    out = []
+    for name in names or list(BUILTIN_MODELS):
+        factory = model_spec(name).factory
+        ranges = getattr(factory, "ranges", {})
+        out += [f"### `{name}`", "", "| parameter | default | allowed |", "| --- | --- | --- |"]
+        out += [f"| `{k}` | {str(v).lower() if isinstance(v, bool) else v} | "
+                f"{ranges.get(k, 'true or false' if isinstance(v, bool) else '–')} |"
+                for k, v in (getattr(factory, "parameters", None) or {}).items()]
+        out.append("")
+    return "\n".join(out)
+

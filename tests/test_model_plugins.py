@@ -124,3 +124,12 @@ def test_the_builtin_models_come_from_entry_points() -> None:
     with pytest.raises(ConfigError, match="unknown model 'octree'; choose one of pafartna, "
                                           "fartna, grid"):
         create_model("octree", (0, 0, 1, 1))
+
+
+def test_docs_list_every_builtin_parameter_with_its_default() -> None:
+    from pafart_tools.models import parameters_markdown
+
+    docs = (ROOT / "docs" / "parameters.md").read_text()
+    assert parameters_markdown() in docs, (
+        "docs/parameters.md is stale: paste python -c 'from pafart_tools.models import "
+        "parameters_markdown; print(parameters_markdown())'")
