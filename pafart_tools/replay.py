@@ -114,8 +114,8 @@ def replay(
         recorder = None
         try:
             recorder = MapWriter(builder.file("map.mcap"))
-            run = _Run(learner, GroundTruth(tuple(bounds), tol), gap, pose, every, recorder,
-                       log_path, mount, plan_eval)
+            run = _Run(model, learner, GroundTruth(tuple(bounds), tol), gap, pose, every,
+                       recorder, log_path, mount, plan_eval)
             wall = time.perf_counter()
             span = max(end_ns - start_ns, 1)
             for record in log.records():
@@ -167,9 +167,10 @@ def _parameters(model: MapModel, settings: Mapping[str, Any] | None) -> dict[str
 class _Run:
     """The replay loop's state: learner, truth, evaluation cadence, trials."""
 
-    def __init__(self, learner: MapModel, truth: GroundTruth, gap: float, pose: str,
-                 every: float, recorder: MapWriter, log_path: Path, laser_mount: Pose2D,
+    def __init__(self, model_name: str, learner: MapModel, truth: GroundTruth, gap: float,
+                 pose: str, every: float, recorder: MapWriter, log_path: Path, laser_mount: Pose2D,
                  plan_eval: bool = False) -> None:
+        self.model_name = model_name
         self.learner, self.truth, self.gap, self.pose = learner, truth, gap, pose
         self.laser_mount = laser_mount
         self.perceptual_range = getattr(learner, "perceptual_range",
@@ -231,7 +232,7 @@ class _Run:
             row["optimal_length"] = shortest_path_length(start, centre, self.truth.boxes(),
                                                          self.truth.bounds, self.gap)
         if self.plan_eval:
-            row.update(evaluate_plan(self.learner.rects(), start, goal, self.truth.bounds,
+            row.update(evaluate_plan(self._rects(), start, goal, self.truth.bounds,
                                      self.gap, self.truth.boxes() if self.has_truth else None))
 
     def step(self, step: Step) -> None:
@@ -267,8 +268,17 @@ class _Run:
             while self.next_eval <= step.stamp_ns:
                 self.next_eval += self.every_ns
 
+    def _rects(self) -> np.ndarray:
+        """The model's boxes, checked: a plugin's map is outside input like any other."""
+        rects = np.asarray(self.learner.rects(), dtype=np.float64)
+        if rects.ndim != 2 or rects.shape[1] != 4 or not np.isfinite(rects).all() or \
+                (rects[:, 2:] < rects[:, :2]).any():
+            raise ConfigError(f"model {self.model_name}: rects() must be finite (N, 4) boxes "
+                              f"x0 <= x1, y0 <= y1; got shape {rects.shape}")
+        return rects
+
     def evaluate(self, stamp_ns: int, event: str) -> dict[str, Any]:
-        rects = self.learner.rects()
+        rects = self._rects()
         row: dict[str, Any] = {"t": stamp_ns / 1e9, "trial": self.trial, "event": event,
                                "n_categories": self.learner.n_categories,
                                "scans": self.scans, "points": self._points()}
@@ -290,7 +300,7 @@ class _Run:
         """The ground-truth-free metrics of the rows waiting: how well the map as it was at
         their evaluation (nothing has been learned since) predicts this scan, before the map
         learns it, in the map's own frame."""
-        metrics = beam_metrics(self.learner.rects(), step.laser,
+        metrics = beam_metrics(self._rects(), step.laser,
                                sensor_pose(robot, self.laser_mount), self.truth.tol,
                                self.perceptual_range)
         for row in self._unpredicted:

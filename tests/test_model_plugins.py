@@ -133,3 +133,17 @@ def test_docs_list_every_builtin_parameter_with_its_default() -> None:
     assert parameters_markdown() in docs, (
         "docs/parameters.md is stale: paste python -c 'from pafart_tools.models import "
         "parameters_markdown; print(parameters_markdown())'")
+
+
+@pytest.mark.parametrize("rects", [np.full((1, 4), np.nan), np.zeros((2, 3)),
+                                   np.array([[1.0, 0.0, 0.0, 1.0]])])
+def test_a_model_whose_map_is_not_boxes_is_one_error(smoke_log: Path, tmp_path: Path,
+                                                     rects: np.ndarray) -> None:
+    class Broken(_Nothing):
+        def rects(self):
+            return rects
+
+    register_model("broken-boxes", lambda bounds, settings, mount: Broken())
+    with pytest.raises(ConfigError, match=r"model broken-boxes: rects\(\) must be finite"):
+        replay(smoke_log, tmp_path / "b", model="broken-boxes")
+    assert not (tmp_path / "b").exists()
