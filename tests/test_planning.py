@@ -293,3 +293,23 @@ def test_plan_evaluation_judges_the_plan_in_the_true_world() -> None:
     blind = evaluate_plan(np.empty((0, 4)), start, goal, bounds, gap, wall)
     assert blind["plan_success"] and not blind["plan_collision_free"]
     assert blind["plan_length"] < 3.5
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 6), st.integers(0, 6), st.integers(0, 6)),
+                max_size=200),
+       st.sets(st.integers(0, 6), max_size=3))
+def test_outcome_triples_are_the_records_exactly(adds, forget) -> None:
+    """The array minimax_costs_arrays reads holds one row per distinct recorded outcome, no
+    more (from the first add, through growth past its buffer and after forgetting)."""
+    outcomes = Outcomes()
+    assert outcomes.triples().shape == (0, 3)
+    for i, j, k in adds:
+        outcomes.add(i, j, k)
+    expected = {(i, j, k) for i, j, k in adds}
+    assert sorted(map(tuple, outcomes.triples().tolist())) == sorted(expected)
+    outcomes.forget(forget)
+    kept = {(i, j, k) for (i, j), ks in outcomes.records.items() for k in ks}
+    pairs_hit = {(i, j) for i, j, k in expected if {i, j, k} & forget}
+    assert kept == {(i, j, k) for i, j, k in expected if (i, j) not in pairs_hit}
+    assert sorted(map(tuple, outcomes.triples().tolist())) == sorted(kept)
