@@ -15,15 +15,16 @@ __all__ = ["Outcomes", "minimax_costs", "minimax_costs_arrays"]
 
 @dataclass
 class Outcomes:
-    """(i, j) -> {k: count}: the cells reached when aiming from cell i at neighbour j.
+    """(i, j) -> the cells k reached when aiming from cell i at neighbour j (a dict used as a
+    set that keeps the order they were first seen in).
 
     With no record, OUTCOMES(i, j) = {j}: the optimistic assumption. Deviation from
-    the origin design: a record keeps its count only, not its source or the FAR ids that blocked
-    the motion; when FARs are removed, ``PartiGame.forget_regions`` forgets the records of the
-    cells meeting them instead of the records those FARs blocked.
+    the origin design: a record keeps the outcome only, not its source or the FAR ids that
+    blocked the motion; when FARs are removed, ``PartiGame.forget_regions`` forgets the records
+    of the cells meeting them instead of the records those FARs blocked.
     """
 
-    records: dict[tuple[int, int], dict[int, int]] = field(default_factory=dict)
+    records: dict[tuple[int, int], dict[int, None]] = field(default_factory=dict)
     _triples: np.ndarray = field(default_factory=lambda: np.empty((64, 3), dtype=np.int64),
                                  repr=False)
     _n_triples: int = field(default=0, repr=False)
@@ -35,8 +36,8 @@ class Outcomes:
     def add(self, i: int, j: int, k: int) -> None:
         bucket = self.records.setdefault((i, j), {})
         if k not in bucket:
+            bucket[k] = None
             self._append(i, j, k)
-        bucket[k] = bucket.get(k, 0) + 1
 
     def triples(self) -> np.ndarray:
         """(n, 3) int64 rows (i, j, k), one per distinct recorded outcome: the array form
