@@ -9,7 +9,9 @@
 # The work happens in a copy of the committed tree under $PAFART_MUTATION_DIR (default
 # ~/.cache/pafart-tools/mutation) with its own venv; the working tree is never touched. The
 # mutmut cache is kept there, so a run that is stopped resumes where it was (mutants are keyed
-# by their line's text: a changed line is tested again, the rest are not).
+# by their line's text: a changed line is tested again, the rest are not). mutmut 2.5 has been
+# seen to hang after an internal error ("Attribute Mutant.line is required"): stop it and run
+# again, it resumes.
 set -euo pipefail
 
 repo=$(cd "$(dirname "$0")/.." && pwd)
@@ -26,7 +28,7 @@ declare -A source=(
 # The tests that exercise each module; -x stops at the first failure, which is all mutmut needs.
 declare -A tests=(
     [fart]="tests/test_fart.py"
-    [perception]="tests/test_perception.py tests/test_perception_near_walls.py tests/test_clockwise_scans.py tests/test_prediction_metrics.py"
+    [perception]="tests/test_perception.py tests/test_perception_near_walls.py tests/test_clockwise_scans.py tests/test_prediction_metrics.py tests/test_model_plugins.py::test_docs_list_every_builtin_parameter_with_its_default"
     [metrics]="tests/test_metrics.py tests/test_prediction_metrics.py tests/test_clockwise_scans.py"
     [minimax]="tests/test_planning.py"
 )
