@@ -7,11 +7,10 @@
 # Why mutmut 2 and not 3: mutmut 3 skips every decorated function, and the kernels that matter
 # here are @njit; mutmut 2 rewrites the whole file, so numba compiles the mutant like any source.
 # The work happens in a copy of the committed tree under $PAFART_MUTATION_DIR (default
-# ~/.cache/pafart-tools/mutation) with its own venv; the working tree is never touched. The
-# mutmut cache is kept there, so a run that is stopped resumes where it was (mutants are keyed
-# by their line's text: a changed line is tested again, the rest are not). mutmut 2.5 has been
-# seen to hang after an internal error ("Attribute Mutant.line is required"): stop it and run
-# again, it resumes.
+# ~/.cache/pafart-tools/mutation) with its own venv; the working tree is never touched. A run
+# that is stopped resumes where it was if HEAD has not moved; after a new commit it starts
+# afresh (mutmut 2.5's cache, carried onto changed sources, fails with "Attribute Mutant.line
+# is required" and then hangs).
 set -euo pipefail
 
 repo=$(cd "$(dirname "$0")/.." && pwd)
@@ -67,14 +66,15 @@ mkdir -p "$work"
 if [[ ! -x $venv/bin/python ]]; then
     python3 -m venv "$venv"
 fi
-# A fresh copy of HEAD; the mutmut cache from earlier runs is carried over.
-cache=$work/mutmut-cache
-[[ -f $tree/.mutmut-cache ]] && cp "$tree/.mutmut-cache" "$cache"
-rm -rf "$tree"
-mkdir -p "$tree"
-git -C "$repo" archive HEAD | tar -x -C "$tree"
-[[ -f $cache ]] && cp "$cache" "$tree/.mutmut-cache"
-"$venv/bin/pip" install -q -e "$tree[test]" 'mutmut>=2.5,<3'
+# A copy of HEAD: kept, with its mutmut cache, while HEAD is the commit it was made from.
+head=$(git -C "$repo" rev-parse HEAD)
+if [[ ! -f $work/commit || $(cat "$work/commit") != "$head" || ! -d $tree ]]; then
+    rm -rf "$tree"
+    mkdir -p "$tree"
+    git -C "$repo" archive HEAD | tar -x -C "$tree"
+    echo "$head" > "$work/commit"
+    "$venv/bin/pip" install -q -e "$tree[test]" 'mutmut>=2.5,<3'
+fi
 
 cd "$tree"
 export NUMBA_CACHE_DIR=$work/numba
