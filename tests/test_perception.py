@@ -425,7 +425,7 @@ def _reference_points(scan: Scan, sensor: Pose2D, params: PerceptionParams) -> n
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.integers(1, 40), st.sampled_from([0.5, 1.0, 2.0, 5.0]), st.booleans(),
+@given(st.integers(1, 40), st.sampled_from([0.5, 1.0, 2.0, 2.5, 5.0]), st.booleans(),
        st.booleans(), st.floats(0.0, 0.5), st.integers(0, 2**32 - 1), st.booleans())
 def test_scan_points_equal_their_definition(n, spacing_deg, median, isolated, min_range,
                                             seed, clockwise) -> None:
