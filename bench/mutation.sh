@@ -78,6 +78,10 @@ fi
 
 cd "$tree"
 export NUMBA_CACHE_DIR=$work/numba
+# No bytecode: a .pyc is keyed by the source's size and mtime in whole seconds, so a mutant of
+# the same size written in the same second ("+= 1" -> "-= 1") would run the unmutated code.
+export PYTHONDONTWRITEBYTECODE=1
+find "$tree" -name __pycache__ -type d -prune -exec rm -rf {} +
 for module in "${modules[@]}"; do
     echo "== mutmut on ${source[$module]} (tests: ${tests[$module]})"
     # mutmut exits non-zero when mutants survive; the table below says how many.
