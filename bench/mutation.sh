@@ -84,9 +84,12 @@ export PYTHONDONTWRITEBYTECODE=1
 find "$tree" -name __pycache__ -type d -prune -exec rm -rf {} +
 for module in "${modules[@]}"; do
     echo "== mutmut on ${source[$module]} (tests: ${tests[$module]})"
-    # mutmut exits non-zero when mutants survive; the table below says how many.
+    # mutmut 2 counts only exit status 1 as killed: a mutant that crashes the tests (a numba
+    # kernel handed garbage segfaults) or breaks their collection (2) would "survive", so the
+    # runner turns every failure into 1. mutmut exits non-zero when mutants survive; the table
+    # below says how many.
     "$venv/bin/mutmut" run --paths-to-mutate "${source[$module]}" --tests-dir tests \
-        --runner "$venv/bin/python -m pytest -x -q -p no:cacheprovider ${tests[$module]}" \
+        --runner "$venv/bin/python -m pytest -x -q -p no:cacheprovider ${tests[$module]} || exit 1" \
         --test-time-base 120 --no-progress || true
 done
 summary
