@@ -89,7 +89,7 @@ for module in "${modules[@]}"; do
     # runner turns every failure into 1. mutmut exits non-zero when mutants survive; the table
     # below says how many.
     "$venv/bin/mutmut" run --paths-to-mutate "${source[$module]}" --tests-dir tests \
-        --runner "$venv/bin/python -m pytest -x -q -p no:cacheprovider ${tests[$module]} || exit 1" \
+        --runner "bash -c '$venv/bin/python -m pytest -x -q -p no:cacheprovider ${tests[$module]} || exit 1'" \
         --test-time-base 120 --no-progress || true
 done
 summary
