@@ -459,3 +459,26 @@ def test_a_scan_of_two_beams_is_too_sparse_to_filter() -> None:
     assert len(scan_points(two, ORIGIN, PARAMS)) == 2
     three = Scan(0, np.array([1.0, 1.0, 1.4]), 0.0, math.radians(1.0), 0.0, 4.0, "laser")
     assert len(scan_points(three, ORIGIN, PARAMS)) == 2
+
+
+@pytest.mark.parametrize(("incidence_deg", "kept"), [(10.5, 2), (9.5, 0)])
+def test_neighbours_count_as_one_surface_down_to_10_degrees_incidence(incidence_deg: float,
+                                                                      kept: int) -> None:
+    """Two returns 2° apart lie on one surface when they are closer than the spacing of beams
+    meeting a surface at 10° incidence (r·Δθ/sin 10°, the farther return's r): placed where a
+    10.5° rule would still join them they are kept; where only a 9.5° rule would, both go."""
+    inc, near = math.radians(2.0), 1.5
+
+    def spacing_at(incidence: float, far: float) -> float:
+        return far * inc / math.sin(math.radians(incidence))
+
+    def apart(far: float) -> float:
+        return math.hypot(far * math.cos(inc) - near, far * math.sin(inc))
+
+    lo, hi = near, 5.0  # the far range at which the two returns are spacing_at(incidence) apart
+    for _ in range(100):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if apart(mid) < spacing_at(incidence_deg, mid) else (lo, mid)
+    scan = Scan(0, np.array([near, lo, np.inf]), 0.0, inc, 0.0, 8.0, "laser")
+    params = PerceptionParams(filter_median=False)
+    assert len(scan_points(scan, ORIGIN, params)) == kept
