@@ -9,8 +9,9 @@
 # The work happens in a copy of the committed tree under $PAFART_MUTATION_DIR (default
 # ~/.cache/pafart-tools/mutation) with its own venv; the working tree is never touched. A run
 # that is stopped resumes where it was if HEAD has not moved; after a new commit it starts
-# afresh (mutmut 2.5's cache, carried onto changed sources, fails with "Attribute Mutant.line
-# is required" and then hangs).
+# afresh. Do not run `mutmut show`/`results` in the copy while a run goes on: they rewrite the
+# cache's line table, and the run then fails ("Attribute Mutant.line is required") and hangs;
+# `--results` here reads the cache without mutmut.
 set -euo pipefail
 
 repo=$(cd "$(dirname "$0")/.." && pwd)
