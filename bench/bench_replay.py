@@ -97,7 +97,7 @@ def observe():
             truth.observe(r.laser, r.truth)
 
 cadence = best(lambda: replay(log, out + ".1", every=1.0))
-ends_only = best(lambda: replay(log, out + ".0", every=1e9))
+ends_only = best(lambda: replay(log, out + ".0", every=1e6))
 n = len(steps)
 print(json.dumps({"read": best(read) / n, "mapping": best(mapping) / n,
                   "observe": best(observe) / n, "evaluations": (cadence - ends_only) / n,
