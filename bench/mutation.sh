@@ -26,6 +26,8 @@ declare -A source=(
     [minimax]=pafart_tools/planning/minimax.py
 )
 # The tests that exercise each module; -x stops at the first failure, which is all mutmut needs.
+# Seconds one mutant's tests may take: about 10× an unmutated run with compiling.
+declare -A limit=([fart]=300 [perception]=400 [metrics]=400 [minimax]=150)
 declare -A tests=(
     [fart]="tests/test_fart.py"
     [perception]="tests/test_perception.py tests/test_perception_near_walls.py tests/test_clockwise_scans.py tests/test_prediction_metrics.py tests/test_model_plugins.py::test_docs_list_every_builtin_parameter_with_its_default"
@@ -87,10 +89,12 @@ for module in "${modules[@]}"; do
     echo "== mutmut on ${source[$module]} (tests: ${tests[$module]})"
     # mutmut 2 counts only exit status 1 as killed: a mutant that crashes the tests (a numba
     # kernel handed garbage segfaults) or breaks their collection (2) would "survive", so the
-    # runner turns every failure into 1. mutmut exits non-zero when mutants survive; the table
+    # runner turns every failure into 1. A mutant that loops forever is stopped by `timeout`
+    # and counts as killed too: mutmut's own timeout kills the shell, not the pytest under it,
+    # which then ran on as an orphan holding mutmut's pipe (the run "hung"). mutmut exits non-zero when mutants survive; the table
     # below says how many.
     "$venv/bin/mutmut" run --paths-to-mutate "${source[$module]}" --tests-dir tests \
-        --runner "bash -c '$venv/bin/python -m pytest -x -q -p no:cacheprovider ${tests[$module]} || exit 1'" \
+        --runner "bash -c 'timeout -k 5 ${limit[$module]} $venv/bin/python -m pytest -x -q -p no:cacheprovider ${tests[$module]} || exit 1'" \
         --test-time-base 120 --no-progress || true
 done
 summary
