@@ -22,8 +22,8 @@ def demo_command(output: Path) -> None:
     with progress_bar(stages, show_pos=True) as progress:
         result = run_demo(output, progress=progress)
     click.echo(f"Report: {result.html}")
-    for row in result.table:
-        click.echo(f"  {row['bundle']:<34} false_occupied_area "
+    for row in result.table.to_dict("records"):
+        click.echo(f"  {row['label']:<34} false_occupied_area "
                    f"{format_value(row.get('false_occupied_area', float('nan'))):>8}  "
                    f"phantom_fars {format_value(row.get('phantom_fars', float('nan'))):>3}  "
                    f"rejection {format_value(row.get('rejection', float('nan')))}")

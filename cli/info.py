@@ -7,15 +7,24 @@ from pathlib import Path
 
 import click
 
-from pafart_tools.logio.describe import describe_log
+from pafart_tools.errors import NotAPafartLog
+from pafart_tools.logio.describe import McapDescription, describe_log, describe_mcap
 
 
 @click.command("info")
 @click.argument("log", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
 def info_command(log: Path, as_json: bool) -> None:
-    """Describe LOG: format, duration, topics, metadata, trials and world changes."""
-    d = describe_log(log)
+    """Describe LOG: format, duration, topics, metadata, trials and world changes.
+
+    An MCAP file that pafart did not write is described as `mcap info` would (topics, types,
+    counts, rates, chunks, compression), with how to import it.
+    """
+    try:
+        d = describe_log(log)
+    except NotAPafartLog:
+        _foreign(describe_mcap(log), as_json)
+        return
     if as_json:
         click.echo(json.dumps({
             "path": str(d.path), "format_version": d.format_version,
@@ -51,3 +60,30 @@ def info_command(log: Path, as_json: bool) -> None:
             if ch.get("added"):
                 parts.append(f"add {', '.join(ch['added'])}")
             click.echo(f"  {ch['t']:8.1f} s  {'; '.join(parts)}")
+
+
+def _foreign(d: McapDescription, as_json: bool) -> None:
+    if as_json:
+        click.echo(json.dumps({
+            "path": str(d.path), "pafart_log": False, "profile": d.profile,
+            "library": d.library, "duration_s": d.duration_s, "indexed": d.indexed,
+            "chunks": d.chunks, "compression": d.compression, "attachments": d.attachments,
+            "metadata": d.metadata, "import_hint": d.import_hint,
+            "topics": [{"topic": ch.topic, "type": ch.type, "encoding": ch.message_encoding,
+                        "schema_encoding": ch.schema_encoding, "count": ch.count,
+                        "rate_hz": d.rate_hz(ch)} for ch in d.channels],
+        }, indent=2))
+        return
+    compression = ", ".join(f"{k or 'none'} ×{v}" for k, v in sorted(d.compression.items()))
+    click.echo(f"{d.path}  (MCAP not written by pafart; profile {d.profile or '-'}, library "
+               f"{d.library or '-'})")
+    click.echo(f"duration: {d.duration_s:.3f} s   messages: {sum(c.count for c in d.channels)}"
+               f"   chunks: {d.chunks}{f' ({compression})' if compression else ''}   "
+               f"attachments: {d.attachments}   metadata: {', '.join(d.metadata) or '-'}"
+               + ("" if d.indexed else "   (no summary: counted by reading it through)"))
+    click.echo("\ntopics:")
+    width = max((len(ch.topic) for ch in d.channels), default=5)
+    for ch in d.channels:
+        click.echo(f"  {ch.topic:<{width}}  {ch.type or '(no schema)':<38} "
+                   f"{ch.message_encoding:<8} {ch.count:>8} msgs  {d.rate_hz(ch):7.2f} Hz")
+    click.echo(f"\n{d.import_hint}")

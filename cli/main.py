@@ -43,6 +43,7 @@ _COMMANDS = {
     "demo": ("demo", "demo_command"),
     "models": ("models", "models_command"),
     "recover": ("recover", "recover_command"),
+    "export": ("export", "export_group"),
 }
 
 
@@ -94,6 +95,7 @@ def cli() -> None:
     compare  base new -> pass / fail on map quality (exit 0 / 1)
     demo     record, replay and report the paper's Experiment 2
     recover  a log cut off mid-write -> a valid log of its complete part
+    export   a map (map_server YAML + PGM, boxes) or a trajectory (TUM, KITTI)
     """
 
 

@@ -45,8 +45,12 @@ def format_value(value: float) -> str:
 @click.option("--plan-eval", is_flag=True,
               help="At each trial start, plan to the goal on the learned map and check the plan "
                    "in the true world (trials.csv: plan_length, plan_collision_free).")
+@click.option("--grid-resolution", type=float, default=None,
+              help="Cell size (m) of the OccupancyGrid that map.mcap carries on /map (nav2, "
+                   "RViz, Foxglove, `pafart export map`); 0 writes none. Default 0.05, "
+                   "coarsened for a world too large for it.")
 def replay_command(log: Path, output: Path, model: str, settings: tuple[str, ...], pose: str,
-                   every: float, plan_eval: bool) -> None:
+                   every: float, plan_eval: bool, grid_resolution: float | None) -> None:
     """Replay LOG through a map learner and write a results bundle.
 
     The bundle holds info.json, summary.json (one number per metric), timeseries.csv,
@@ -54,7 +58,8 @@ def replay_command(log: Path, output: Path, model: str, settings: tuple[str, ...
     """
     with fraction_bar(f"replaying {log.name} ({model})") as progress:
         result = replay(log, output, model=model, settings=split_settings(settings), pose=pose,
-                        every=every, progress=progress, plan_eval=plan_eval)
+                        every=every, progress=progress, plan_eval=plan_eval,
+                        occupancy_resolution=grid_resolution)
     click.echo(f"Wrote {result.path}")
     width = max(len(k) for k in _SHOWN)
     for key in _SHOWN:

@@ -26,7 +26,7 @@ from pathlib import Path
 from .errors import OutputError
 
 __all__ = ["exchange", "is_special", "remove_stale_partials", "temp_dir", "temp_file",
-           "umask", "writer_lock"]
+           "umask", "write_text_atomic", "writer_lock"]
 
 _TAG = "pafart"
 
@@ -92,7 +92,7 @@ def temp_file(target: Path) -> tuple[int, Path]:
     fd, tmp = tempfile.mkstemp(prefix=_prefix(target), suffix=".partial", dir=target.parent)
     try:
         os.chmod(tmp, 0o666 & ~umask())
-    except OSError:
+    except BaseException:  # a full disk, or Ctrl-C right after the file appeared
         os.close(fd)
         os.unlink(tmp)
         raise
@@ -103,12 +103,34 @@ def temp_dir(target: Path) -> Path:
     """A new hidden directory beside ``target``."""
     remove_stale_partials(target)
     tmp = Path(tempfile.mkdtemp(prefix=_prefix(target), suffix=".partial", dir=target.parent))
-    tmp.chmod(0o777 & ~umask())
+    try:
+        tmp.chmod(0o777 & ~umask())
+    except BaseException:
+        tmp.rmdir()
+        raise
     return tmp
 
 
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
+
+
+def write_text_atomic(path: Path, content: str | bytes) -> None:
+    """Write a whole small file: into a hidden sibling, then renamed over ``path``; a device
+    or FIFO (``/dev/stdout``) is written through, never replaced."""
+    data = content.encode() if isinstance(content, str) else content
+    if is_special(path):
+        with open(path, "wb") as f:
+            f.write(data)
+        return
+    fd, tmp = temp_file(path)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def exchange(a: Path, b: Path) -> bool:

@@ -21,11 +21,14 @@ import shutil
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .atomic import exchange, temp_dir, writer_lock
 from .errors import PafartError
 from .inputs import finite_number, is_box, regular_file
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "BUNDLE_FILES",
@@ -34,6 +37,7 @@ __all__ = [
     "BundleBuilder",
     "BundleError",
     "find_log",
+    "load_bundles",
     "log_reference",
     "read_bundle",
 ]
@@ -278,3 +282,37 @@ def read_bundle(path: str | Path) -> Bundle:
     except (OSError, csv.Error, UnicodeDecodeError) as exc:
         raise BundleError(f"{path}: malformed bundle CSV ({str(exc)[:80]})") from None
     return Bundle(path, info, summary, timeseries, trials)
+
+
+_LEVELS = ("run", "trial", "evaluation")
+
+
+def load_bundles(paths: Iterable[str | Path | Bundle], per: str = "run") -> pd.DataFrame:
+    """Bundles as one tidy table for pandas: one row per bundle (``per="run"``, the summary
+    metrics), per trial (``"trial"``, trials.csv) or per evaluation (``"evaluation"``,
+    timeseries.csv). Every row starts with ``bundle`` (its directory), ``label``
+    (``model:log``), ``model``, ``log`` (the log's name), ``log_sha256`` and the model's
+    parameters (info.json ``params``); a missing value is NaN.
+
+        df = load_bundles(Path("sweep").glob("*/"))
+        df.groupby("model").false_occupied_area.mean()
+    """
+    import pandas as pd
+
+    if per not in _LEVELS:
+        raise ValueError(f"per must be one of {', '.join(_LEVELS)}, not {per!r}")
+    frames = []
+    for item in paths:
+        b = item if isinstance(item, Bundle) else read_bundle(item)
+        params = b.info.get("params") if isinstance(b.info.get("params"), dict) else {}
+        ident = {"bundle": str(b.path), "label": b.label, "model": b.info.get("model"),
+                 "log": b.info.get("log_name", b.path.name),
+                 "log_sha256": b.info.get("log_sha256"), **params}
+        rows = {"run": [b.summary], "trial": b.trials, "evaluation": b.timeseries}[per]
+        data = pd.DataFrame(rows)
+        frame = pd.concat([pd.DataFrame([ident] * len(data)), data.drop(
+            columns=[c for c in data.columns if c in ident])], axis=1)
+        frames.append(frame)
+    if not frames:
+        return pd.DataFrame(columns=["bundle", "label", "model", "log", "log_sha256"])
+    return pd.concat(frames, ignore_index=True, sort=False)

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "LogError", "OutputError", "PafartError", "ScenarioError"]
+__all__ = ["ConfigError", "LogError", "NotAPafartLog", "OutputError", "PafartError",
+           "ScenarioError"]
 
 
 class PafartError(Exception):
@@ -19,6 +20,10 @@ class ScenarioError(PafartError):
 
 class LogError(PafartError):
     """A log file is missing, damaged or of an unknown format."""
+
+
+class NotAPafartLog(LogError):
+    """A readable MCAP file that this tool did not write (no ``pafart`` metadata record)."""
 
 
 class OutputError(PafartError):

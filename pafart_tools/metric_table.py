@@ -34,6 +34,16 @@ class Metric:
     gate: Tolerance | None = None  # compare's default rule for the final value
     gate_mean: Tolerance | None = None  # ... and for the whole-log mean
     shown: bool = True  # printed by `pafart replay`
+    group: str = ""  # the report's column group; from kind and unit when not given
+
+    @property
+    def table_group(self) -> str:
+        """``map quality``, ``compactness``, ``speed`` or ``run``: how tables group columns."""
+        if self.group:
+            return self.group
+        if self.kind in ("ground_truth", "prediction"):
+            return "map quality"
+        return "compactness" if self.kind == "map" else "run"
 
     @property
     def per_evaluation(self) -> bool:
@@ -46,7 +56,7 @@ class Metric:
 
 _SHARE = "fraction"
 METRICS: tuple[Metric, ...] = (
-    Metric("n_categories", "count", "lower", "boxes of the map: FARs, or occupied cell runs",
+    Metric("n_categories", "count", "lower", "categories of the map: FARs, or occupied grid cells",
            kind="map", gate=Tolerance(rel_tol=0.25)),
     Metric("false_occupied_area", "m²", "lower",
            "free space the planner, growing the map by the gap, believes blocked",
@@ -75,19 +85,20 @@ METRICS: tuple[Metric, ...] = (
            "count them)", shown=False),
     Metric("points_dropped", "count", None, "points outside the model's space", shown=False),
     Metric("model_bytes", "bytes", "lower", "memory the map needs",
-           gate=Tolerance(rel_tol=0.25)),
+           gate=Tolerance(rel_tol=0.25), group="compactness"),
     Metric("grid_bytes_same_area", "bytes", None, "a float32 grid of 0.05 m cells over the "
-           "world, for scale", shown=False),
+           "world, for scale", shown=False, group="compactness"),
     *(Metric(event, "count", None, f"map events: FARs {event}", shown=event != "created")
       for event in ("created", "pruned", "shrunk", "split")),
     Metric("us_per_point", "µs", "lower", "mapping time per learned point (not gated: the "
-           "machine's)"),
-    Metric("us_per_scan", "µs", "lower", "mapping time per scan (not gated)"),
+           "machine's)", group="speed"),
+    Metric("us_per_scan", "µs", "lower", "mapping time per scan (not gated)", group="speed"),
     Metric("replay_seconds", "s", "lower", "wall time of the whole replay (not gated)",
-           shown=False),
-    Metric("realtime_factor", "×", "higher", "log seconds replayed per wall second (not gated)"),
+           shown=False, group="speed"),
+    Metric("realtime_factor", "×", "higher", "log seconds replayed per wall second (not gated)",
+           group="speed"),
     Metric("peak_rss_mb", "MB", "lower", "peak memory of the replaying process (not gated)",
-           shown=False),
+           shown=False, group="speed"),
 )
 
 _BY_NAME = {m.name: m for m in METRICS}

@@ -35,6 +35,7 @@ from .metric_table import (
 )
 from .metrics import GroundTruth, beam_metrics, map_metrics
 from .models import MapModel, create_model
+from .occupancy import DEFAULT_RESOLUTION, FreeSpace, GridGeometry, grid_geometry
 from .perception import PerceptionParams, sensor_pose
 from .planning.evaluate import evaluate_plan
 from .planning.optimal import shortest_path_length
@@ -79,6 +80,7 @@ def replay(
     tol: float = 0.05,
     progress: Callable[[float], None] | None = None,
     plan_eval: bool = False,
+    occupancy_resolution: float | None = None,
 ) -> ReplayResult:
     """Replay ``log_path`` with ``model`` and write the results bundle ``output``.
 
@@ -89,6 +91,8 @@ def replay(
     ``progress(fraction)`` is called as log time advances. ``plan_eval``: at each trial start,
     plan from the start to the goal on the learned map (parti-game in predictive mode) and
     report that plan's length and whether it is collision-free in the true world.
+    ``occupancy_resolution``: the cell size (m) of map.mcap's OccupancyGrid on ``/map``; 0
+    writes none; default 0.05 m, coarsened by doubling for a world too large for it.
     """
     if pose not in ("odom", "truth"):
         raise ConfigError(f"--pose must be odom or truth, got {pose!r}")
@@ -108,6 +112,7 @@ def replay(
         laser_cfg = meta.get("laser") or {}
         mount = Pose2D(*laser_cfg.get("mount", (0.0, 0.0, 0.0)))
         learner = create_model(model, bounds, settings, mount)
+        geometry = _occupancy_geometry(bounds, occupancy_resolution)
         gap = float(meta.get("robot_radius", 0.25)) if gap is None else float(gap)
         start_ns, end_ns = log.time_range_ns()
         builder = BundleBuilder(output)
@@ -115,7 +120,8 @@ def replay(
         try:
             recorder = MapWriter(builder.file("map.mcap"))
             run = _Run(model, learner, GroundTruth(tuple(bounds), tol), gap, pose, every,
-                       recorder, log_path, mount, plan_eval)
+                       recorder, log_path, mount, plan_eval,
+                       None if geometry is None else FreeSpace(geometry))
             wall = time.perf_counter()
             span = max(end_ns - start_ns, 1)
             for record in log.records():
@@ -133,11 +139,13 @@ def replay(
                 "scenario_name": meta.get("scenario_name"), "source": meta.get("source"),
                 "model": model, "pose": pose, "every": every, "gap": gap, "tol": tol,
                 "plan_eval": plan_eval,
+                "occupancy_resolution": None if geometry is None else geometry.resolution,
                 "vigilance": getattr(learner, "vigilance", None),
                 "params": _parameters(learner, settings), "world_bounds": bounds,
                 "python": sys.version.split()[0],
             }
             summary = run.summary(wall, (end_ns - start_ns) / 1e9)
+            recorder.metrics(run.rows)
             recorder.close()
             builder.write_json("info.json", info)
             builder.write_json("summary.json", summary)
@@ -152,6 +160,19 @@ def replay(
     if progress is not None:
         progress(1.0)
     return ReplayResult(path, summary, run.rows, run.trial_rows(), info)
+
+
+def _occupancy_geometry(bounds, resolution: float | None) -> GridGeometry | None:
+    if resolution == 0:
+        return None
+    if resolution is not None:
+        return grid_geometry(bounds, resolution)
+    resolution = DEFAULT_RESOLUTION
+    while True:
+        try:
+            return grid_geometry(bounds, resolution)
+        except ConfigError:
+            resolution *= 2
 
 
 def _parameters(model: MapModel, settings: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -169,7 +190,7 @@ class _Run:
 
     def __init__(self, model_name: str, learner: MapModel, truth: GroundTruth, gap: float,
                  pose: str, every: float, recorder: MapWriter, log_path: Path, laser_mount: Pose2D,
-                 plan_eval: bool = False) -> None:
+                 plan_eval: bool = False, free_space: FreeSpace | None = None) -> None:
         self.model_name = model_name
         self.learner, self.truth, self.gap, self.pose = learner, truth, gap, pose
         self.laser_mount = laser_mount
@@ -193,6 +214,7 @@ class _Run:
         self.plan_eval = plan_eval
         self._trial_task: tuple | None = None
         self._unpredicted: list[dict[str, Any]] = []  # rows waiting for the next scan
+        self.free_space = free_space
 
     def feed(self, record: Step | WorldUpdate | Event) -> None:
         if isinstance(record, WorldUpdate):
@@ -259,6 +281,8 @@ class _Run:
         self.map_seconds += time.perf_counter() - start
         self.scans += 1
         self.stamp = step.stamp_ns
+        if self.free_space is not None:
+            self.free_space.observe(step.laser, sensor_pose(robot, self.laser_mount))
         if step.truth is not None:
             self.truth.observe(step.laser, sensor_pose(step.truth, self.laser_mount))
         if self.next_eval is None:
@@ -288,7 +312,8 @@ class _Run:
             row.update(dict.fromkeys(GROUND_TRUTH_METRICS, float("nan")))
         row.update(dict.fromkeys(PREDICTION_METRICS, float("nan")))
         self._unpredicted.append(row)
-        self.recorder.snapshot(stamp_ns, rects)
+        self.recorder.snapshot(stamp_ns, rects, None if self.free_space is None else
+                               (self.free_space.geometry, self.free_space.grid(rects)))
         self.rows.append(row)
         return row
 

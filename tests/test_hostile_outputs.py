@@ -91,8 +91,11 @@ def test_a_full_disk_keeps_the_old_file_and_leaves_nothing(tmp_path: Path, room:
 
 
 def _start(args: list[str], cwd: Path) -> subprocess.Popen:
+    # SIGINT back to its default in the child: a test run started in the background of a
+    # non-interactive shell ignores SIGINT, the child would inherit that and never see Ctrl-C
     return subprocess.Popen(PAFART + args, cwd=cwd, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _wait_for_partial(directory: Path, process: subprocess.Popen, limit: float = 60) -> None:

@@ -176,8 +176,15 @@ def test_map_mcap_holds_the_fars(smoke_log: Path, tmp_path: Path) -> None:
     run = replay(smoke_log, tmp_path / "b", every=5.0)
     with open(run.path / "map.mcap", "rb") as f:
         messages = [(c.topic, m) for _, c, m in make_reader(f).iter_messages()]
-    assert {t for t, _ in messages} == {"/map/fars"}
-    assert len(messages) == len(run.timeseries)
+    assert {t for t, _ in messages} == {"/map/fars", "/map", "/map/metrics"}
+    for topic in ("/map/fars", "/map", "/map/metrics"):  # one of each per evaluation
+        assert sum(t == topic for t, _ in messages) == len(run.timeseries), topic
+    metrics = [json.loads(m.data) for t, m in messages if t == "/map/metrics"]
+    for row, sent in zip(run.timeseries, metrics, strict=True):
+        for key, value in row.items():
+            assert sent[key] == (None if isinstance(value, float) and math.isnan(value)
+                                 else value), key
+    messages = [(t, m) for t, m in messages if t == "/map/fars"]
     last = codecs.typestore().deserialize_cdr(messages[-1][1].data,
                                               "visualization_msgs/msg/MarkerArray")
     assert len(last.markers[0].points) == 6 * run.summary["n_categories"]

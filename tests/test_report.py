@@ -98,25 +98,12 @@ def test_trials_table_has_a_row_per_bundle_and_trial(two_bundles: list[Path],
             expected += list(csv.DictReader(f))
     assert [(r["trial"], r["path_length"]) for r in rows] == \
         [(r["trial"], r["path_length"]) for r in expected]
-    assert 'id="trials"' in out.read_text()
+    assert 'id="T_trials"' in out.read_text()
     bad = CliRunner().invoke(cli, ["report", *map(str, two_bundles), "-o",
                                    str(tmp_path / "other.html"), "--save-trials",
                                    str(tmp_path / "t.txt")])
-    assert bad.exit_code == 2 and "t.txt: a table is written as .csv, .md or .tex" in bad.stderr
+    assert bad.exit_code == 2 and "t.txt: a table is written as .csv, .md" in bad.stderr
     assert not (tmp_path / "other.html").exists()
-
-
-@pytest.mark.parametrize("suffix", [".md", ".tex"])
-def test_table_exports(two_bundles: list[Path], tmp_path: Path, suffix: str) -> None:
-    from pafart_tools.bundle import read_bundle
-    from pafart_tools.report import comparison_table, save_table
-
-    columns, rows, best = comparison_table([read_bundle(b) for b in two_bundles])
-    path = tmp_path / f"t{suffix}"
-    save_table(path, columns, rows, best)
-    text = path.read_text()
-    assert ("**" in text) if suffix == ".md" else ("\\textbf{" in text)
-    assert "false\\_occupied\\_area" in text if suffix == ".tex" else "false_occupied_area" in text
 
 
 def test_compare_identical_passes(two_bundles: list[Path]) -> None:
@@ -208,3 +195,39 @@ def test_report_renders_in_headless_chromium(two_bundles: list[Path], tmp_path: 
     assert shot.is_file()
     pixels = matplotlib.image.imread(shot)
     assert pixels.std() > 0.02 and np.mean(pixels[..., :3] < 0.5) > 0.001  # text and figures
+
+
+@pytest.mark.parametrize(("fmt", "magic", "embedded"), [("svg", b"<?xml", "image/svg+xml"),
+                                                        ("pdf", b"%PDF", "image/png")])
+def test_figure_formats_and_resolution(two_bundles: list[Path], tmp_path: Path, fmt: str,
+                                       magic: bytes, embedded: str) -> None:
+    out = tmp_path / "r.html"
+    result = CliRunner().invoke(cli, ["report", *map(str, two_bundles), "-o", str(out),
+                                      "--format", fmt, "--dpi", "60"])
+    assert result.exit_code == 0, result.output
+    files = sorted((tmp_path / "r_figures").iterdir())
+    assert files and all(f.suffix == f".{fmt}" and f.read_bytes().startswith(magic)
+                         for f in files)
+    page = _Page()
+    page.feed(out.read_text())
+    assert len(page.images) == len(files)
+    assert all(i["src"].startswith(f"data:{embedded};base64,") for i in page.images)
+    bad = CliRunner().invoke(cli, ["report", *map(str, two_bundles), "-o", str(out),
+                                   "--dpi", "5000"])
+    assert bad.exit_code == 2 and "--dpi" in bad.stderr
+
+
+def test_scene_titles_count_the_models_categories(two_bundles: list[Path], tmp_path: Path,
+                                                  smoke_log: Path) -> None:
+    grid = replay(smoke_log, tmp_path / "grid", model="grid").path
+    out = tmp_path / "r.html"
+    assert CliRunner().invoke(cli, ["report", str(grid), "-o", str(out)]).exit_code == 0
+    page = _Page()
+    page.feed(out.read_text())
+    with open(grid / "trials.csv") as f:
+        import csv
+        cells = [int(r["n_categories"]) for r in csv.DictReader(f)]
+    captions = [i["alt"] for i in page.images if i.get("class") == "scene"]
+    assert len(captions) == len(cells)
+    for caption, n in zip(captions, cells, strict=True):
+        assert f"{n} categories, drawn as " in caption  # cells, not the merged runs drawn

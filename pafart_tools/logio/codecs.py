@@ -23,12 +23,14 @@ __all__ = [
     "box_outlines",
     "box_triangles",
     "decode_laser_scan",
+    "decode_occupancy_grid",
     "decode_odometry_pose",
     "decode_pose_stamped",
     "decode_triangle_points",
     "encode_laser_scan",
     "encode_laser_scans",
     "encode_motion",
+    "encode_occupancy_grid",
     "encode_odometry",
     "encode_odometry_many",
     "encode_pose_stamped",
@@ -398,6 +400,37 @@ def box_triangles(rects: np.ndarray, z: float = 0.0) -> np.ndarray:
 def triangle_boxes(vertices: np.ndarray) -> np.ndarray:
     """The (N, 4) boxes of ``box_triangles``' vertices, exactly."""
     return _vertex_boxes(vertices, _TRIANGLES)
+
+
+# ---- nav_msgs/msg/OccupancyGrid ------------------------------------------------------------
+
+
+
+def encode_occupancy_grid(stamp_ns: int, frame_id: str, resolution: float,
+                          origin: tuple[float, float], grid: np.ndarray) -> bytes:
+    """A (height, width) int8 grid, row 0 at ``origin`` (its lower-left corner)."""
+    m = typestore().types
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    stamp = m["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
+    pose = m["geometry_msgs/msg/Pose"](
+        position=m["geometry_msgs/msg/Point"](x=float(origin[0]), y=float(origin[1]), z=0.0),
+        orientation=m["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
+    height, width = grid.shape
+    message = m["nav_msgs/msg/OccupancyGrid"](
+        header=m["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id),
+        info=m["nav_msgs/msg/MapMetaData"](map_load_time=stamp, resolution=float(resolution),
+                                           width=width, height=height, origin=pose),
+        data=np.ascontiguousarray(grid, dtype=np.int8).reshape(-1))
+    return serialize(message, "nav_msgs/msg/OccupancyGrid")
+
+
+def decode_occupancy_grid(data: bytes | memoryview) -> tuple[float, tuple[float, float],
+                                                              np.ndarray]:
+    """Resolution, origin (x, y) and the (height, width) int8 grid of an OccupancyGrid."""
+    msg = typestore().deserialize_cdr(bytes(data), "nav_msgs/msg/OccupancyGrid")
+    info = msg.info
+    grid = np.asarray(msg.data, dtype=np.int8).reshape(info.height, info.width)
+    return float(info.resolution), (info.origin.position.x, info.origin.position.y), grid
 
 
 # ---- schemas and cold types -----------------------------------------------------------------

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import LogError
+from ..errors import LogError, NotAPafartLog
 from ..inputs import regular_file
 from ..types import Event, PartitionCells, Plan, Scan, Step, WorldUpdate
 from . import codecs
@@ -86,8 +86,9 @@ class LogReader:
             raise LogError(f"{self.path}: not a readable MCAP log ({_why(exc)}){hint}") from None
         if raw is None:
             self.close()
-            raise LogError(f"{self.path}: has no '{c.METADATA_NAME}' metadata record; "
-                           "import other logs with `pafart import`")
+            raise NotAPafartLog(f"{self.path}: has no '{c.METADATA_NAME}' metadata record; "
+                                "import other logs with `pafart import` (`pafart info` "
+                                "describes any MCAP file)")
         version = raw.get("format_version")
         if version != str(c.FORMAT_VERSION):
             self.close()

@@ -39,12 +39,14 @@ class LogWriter:
     """
 
     def __init__(self, path: str | Path, metadata: dict[str, Any] | None, *, overwrite: bool = True,
-                 laser_mount: Pose2D = _NO_OFFSET, frames: c.Frames = c.Frames()) -> None:  # noqa: B008
+                 laser_mount: Pose2D = _NO_OFFSET, frames: c.Frames = c.Frames(),  # noqa: B008
+                 compression: str = "lz4") -> None:
         self.path = Path(path)
         self.frames = frames
         self._metadata = metadata
         self._overwrite = overwrite
         self._mount = laser_mount
+        self._compression = compression  # "lz4" (fast, the logs) or "zstd" (small)
         self._file = None
         self._tmp: Path | None = None
         self._writer = None
@@ -69,9 +71,14 @@ class LogWriter:
                 fd, self._tmp = temp_file(self.path)
                 self._file = os.fdopen(fd, "wb")
         except OSError as exc:
+            self.abort()
             raise LogError(f"{self.path}: cannot write here: {exc.strerror or exc}") from None
+        except BaseException:  # Ctrl-C or SIGTERM as the file appeared: __exit__ will not run
+            self.abort()
+            raise
         try:  # a failure here is before __enter__ returns: __exit__ would not clean up
-            self._writer = Writer(self._file, compression=CompressionType.LZ4)
+            self._writer = Writer(self._file, compression=CompressionType[
+                self._compression.upper()])
             self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")
             if self._metadata is not None:  # None: the caller copies a log's own record
                 meta = {"format_version": str(c.FORMAT_VERSION), "tool_version": __version__}
@@ -95,6 +102,9 @@ class LogWriter:
         except OSError as exc:
             self.abort()
             raise LogError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
+        except BaseException:  # interrupted while finishing: no half-written log is left
+            self.abort()
+            raise
         self._writer = None
 
     def abort(self) -> None:

@@ -1,5 +1,5 @@
 """Reports: figures (matplotlib, headless) and a self-contained HTML page."""
 
-from .build import ReportResult, build_report, comparison_table, save_table
+from .build import FIGURE_FORMATS, ReportResult, build_report
 
-__all__ = ["ReportResult", "build_report", "comparison_table", "save_table"]
+__all__ = ["FIGURE_FORMATS", "ReportResult", "build_report"]

@@ -1,144 +1,157 @@
-"""`report`: one self-contained HTML file (figures embedded) and the same figures as PNGs."""
+"""`report`: one self-contained HTML file (figures embedded) and the same figures as files.
+
+The page opens with an overview (the summary table, every bundle's metric curves, the final
+maps side by side), then one section per log with a map per trial.
+"""
 
 from __future__ import annotations
 
 import base64
-import csv
 import html
 import io
-import math
-import os
 import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..atomic import is_special, temp_dir, temp_file
-from ..bundle import Bundle, BundleError, read_bundle
-from ..errors import ConfigError
-from ..metric_table import header, metric
-from .scene import load_scenes
+import pandas as pd
 
-__all__ = ["TRIAL_TABLE_COLUMNS", "ReportResult", "build_report", "comparison_table", "save_table",
-           "trials_table"]
+from ..atomic import is_special, temp_dir, write_text_atomic
+from ..bundle import Bundle, BundleError, load_bundles, read_bundle
+from ..errors import ConfigError
+from ..tables import (
+    NAVIGATION_COLUMNS,
+    best_rows,
+    check_table_path,
+    human_frame,
+    marked,
+    metric_columns,
+    write_table,
+)
+from .scene import TrialScene, load_scenes
+
+__all__ = ["FIGURE_FORMATS", "ReportResult", "build_report"]
+
+FIGURE_FORMATS = ("png", "svg", "pdf")
+_DPI_RANGE = (30, 600)
+_LOGS_PER_OVERVIEW = 4
 
 
 @dataclass
 class ReportResult:
     html: Path
     figures: list[Path]
-    table: list[dict]
+    table: pd.DataFrame  # load_bundles' frame: one row per bundle
 
 
-def comparison_table(bundles: Sequence[Bundle]) -> tuple[list[str], list[dict], dict[str, int]]:
-    """Columns (every summary metric), one row per bundle, and the best row per column."""
-    columns: list[str] = []
+@dataclass
+class _Figure:
+    section: str
+    caption: str
+    kind: str  # "series" or "scene": how wide the page shows it
+    fig: object
+
+
+def _trial_categories(bundle: Bundle, trial: int) -> int | None:
+    for row in bundle.trials:
+        if row.get("trial") == trial and isinstance(row.get("n_categories"), int):
+            return row["n_categories"]
+    return None
+
+
+def _map_size(bundle: Bundle, scene: TrialScene) -> str:
+    """The map's size at the scene's end: the model's own count (the grid's occupied cells),
+    and the boxes drawn when the model merges them."""
+    boxes = len(scene.fars)
+    n = _trial_categories(bundle, scene.trial)
+    return f"{boxes} FARs" if n is None or n == boxes else \
+        f"{n} categories, drawn as {boxes} boxes"
+
+
+def _scene_caption(bundle: Bundle, scene: TrialScene) -> str:
+    return (f"{bundle.label} — trial {scene.trial} ({scene.t_start:.0f}–{scene.t_end:.0f} s), "
+            f"{_map_size(bundle, scene)} at trial end")
+
+
+def _overview_series(plt, bundles: Sequence[Bundle], colours) -> list[_Figure]:
+    """Every bundle's metric curves: a column per log, a row per metric panel."""
+    from .plots import draw_timeseries, timeseries_panels
+
+    by_log: dict[str, list[Bundle]] = {}
     for b in bundles:
-        columns += [k for k in b.summary if k not in columns]
-    rows = [{"bundle": b.label, **b.summary} for b in bundles]
-    best: dict[str, int] = {}
-    for col in columns:
-        m = metric(col)
-        values = [(i, r.get(col)) for i, r in enumerate(rows)]
-        values = [(i, v) for i, v in values if isinstance(v, int | float) and not math.isnan(v)]
-        if m is None or m.better is None or len(values) < 2:
+        by_log.setdefault(str(b.info.get("log_name", b.path.name)), []).append(b)
+    logs = list(by_log)
+    out = []
+    for first in range(0, len(logs), _LOGS_PER_OVERVIEW):
+        chunk = logs[first:first + _LOGS_PER_OVERVIEW]
+        panels = timeseries_panels([b for log in chunk for b in by_log[log]])
+        if not panels:
             continue
-        pick = min if m.better == "lower" else max
-        best[col] = pick(values, key=lambda iv: iv[1])[0]
-    return columns, rows, best
+        fig, axes = plt.subplots(len(panels), len(chunk), figsize=(4.2 * len(chunk) + 1.0,
+                                 1.9 * len(panels) + 0.6), sharex="col", squeeze=False)
+        for j, log in enumerate(chunk):
+            draw_timeseries(axes[:, j], by_log[log], colours, panels)
+            axes[0, j].set_title(log, fontsize=9)
+        fig.suptitle("map quality over log time (one colour per model)", fontsize=10)
+        fig.tight_layout()
+        out.append(_Figure("Overview", f"metrics over time: {', '.join(chunk)}", "series", fig))
+    return out
 
 
-TRIAL_TABLE_COLUMNS = ["trial", "success", "reason", "path_length", "optimal_length", "ratio",
-                       "elapsed_time", "real_aims", "predictive_aims", "stuck_count", "splits",
-                       "merges", "plan_length", "plan_collision_free"]
+def _overview_maps(plt, bundles: Sequence[Bundle], scenes: dict[Path, list[TrialScene]]
+                   ) -> list[_Figure]:
+    """Each bundle's final map, a row per log, a column per model."""
+    from .plots import draw_scene, scene_size
+
+    by_log: dict[str, list[Bundle]] = {}
+    for b in bundles:
+        if scenes[b.path]:
+            by_log.setdefault(str(b.info.get("log_name", b.path.name)), []).append(b)
+    if not by_log:
+        return []
+    cols = max(len(g) for g in by_log.values())
+    width, height = scene_size(next(iter(by_log.values()))[0].info.get("world_bounds")
+                               or [0, 0, 1, 1], 3.2)
+    fig, axes = plt.subplots(len(by_log), cols, figsize=(width * cols, (height - 0.6)
+                             * len(by_log)), squeeze=False)
+    for i, group in enumerate(by_log.values()):
+        for j in range(cols):
+            ax = axes[i, j]
+            if j >= len(group):
+                ax.set_axis_off()
+                continue
+            b = group[j]
+            last = scenes[b.path][-1]
+            draw_scene(ax, last, b.info.get("world_bounds") or [0, 0, 1, 1],
+                       float(b.info.get("gap", 0.0)), f"{b.label}: {_map_size(b, last)}",
+                       legend=False)
+    fig.suptitle("final maps (red: map boxes; grey: obstacles; black: path)", fontsize=10)
+    fig.tight_layout()
+    return [_Figure("Overview", "final maps side by side", "series", fig)]
 
 
-def trials_table(bundles: Sequence[Bundle]) -> tuple[list[str], list[dict]]:
-    """One row per bundle and trial: the navigation metrics of trials.csv."""
-    rows = [{"bundle": b.label, **{c: t.get(c) for c in TRIAL_TABLE_COLUMNS}}
-            for b in bundles for t in b.trials]
-    columns = [c for c in TRIAL_TABLE_COLUMNS
-               if any(r[c] is not None and r[c] != "" for r in rows)]
-    return columns, rows
+def _scene_figures(plt, bundles: Sequence[Bundle], scenes, progress, done: int, total: int
+                   ) -> list[_Figure]:
+    from .plots import draw_scene, scene_size
+
+    out = []
+    for b in bundles:
+        bounds = b.info.get("world_bounds") or [0, 0, 1, 1]
+        for scene in scenes[b.path]:
+            fig, ax = plt.subplots(figsize=scene_size(bounds))
+            caption = _scene_caption(b, scene)
+            draw_scene(ax, scene, bounds, float(b.info.get("gap", 0.0)), caption)
+            fig.tight_layout()
+            out.append(_Figure(str(b.info.get("log_name", b.path.name)), caption, "scene", fig))
+            done += 1
+            if progress is not None:
+                progress(done, total)
+    return out
 
 
-def _fmt(value) -> str:
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "–"
-        return f"{value:.6g}"
-    return str(value)
-
-
-def save_table(path: Path, columns: list[str], rows: list[dict], best: dict[str, int]) -> None:
-    """CSV, Markdown or LaTeX, by the file's suffix; the best value per column marked."""
-    suffix = _table_suffix(path)
-    names = ["bundle", *columns]  # CSV: the bare keys, for programs; else with units
-    headers = ["bundle", *(header(c) for c in columns)]
-
-    def cells(i: int, row: dict, mark: Callable[[str], str]) -> list[str]:
-        out = [str(row["bundle"])]
-        for col in columns:
-            text = _fmt(_or_nan(row.get(col)))
-            out.append(mark(text) if best.get(col) == i else text)
-        return out
-
-    buffer = io.StringIO()
-    if suffix == ".csv":
-        writer = csv.writer(buffer)
-        writer.writerow(names)
-        for row in rows:
-            writer.writerow([row["bundle"], *[row.get(c, "") for c in columns]])
-    elif suffix == ".md":
-        buffer.write("| " + " | ".join(headers) + " |\n")
-        buffer.write("|" + "---|" * len(headers) + "\n")
-        for i, row in enumerate(rows):
-            buffer.write("| " + " | ".join(cells(i, row, lambda t: f"**{t}**")) + " |\n")
-    else:
-        esc = {"_": r"\_", "%": r"\%", "&": r"\&", "#": r"\#"}
-
-        def tex(text: str) -> str:
-            return "".join(esc.get(ch, ch) for ch in text)
-
-        buffer.write("\\begin{tabular}{l" + "r" * len(columns) + "}\n")
-        buffer.write(" & ".join(tex(h) for h in headers) + " \\\\\n\\hline\n")
-        for i, row in enumerate(rows):
-            line = cells(i, row, lambda t: "\\textbf{" + t + "}")
-            buffer.write(" & ".join(tex(c) if not c.startswith("\\textbf") else
-                                    "\\textbf{" + tex(c[8:-1]) + "}" for c in line) + " \\\\\n")
-        buffer.write("\\end{tabular}\n")
-    _atomic_write(path, buffer.getvalue())
-
-
-def _table_suffix(path: Path) -> str:
-    suffix = path.suffix.lower()
-    if suffix not in (".csv", ".md", ".tex"):
-        raise ConfigError(f"{path}: a table is written as .csv, .md or .tex")
-    return suffix
-
-
-def _or_nan(value):
-    return float("nan") if value is None or value == "" else value
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    if is_special(path):  # /dev/stdout, a FIFO: written through, never replaced
-        with open(path, "w") as f:
-            f.write(text)
-        return
-    fd, tmp = temp_file(path)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _png(fig) -> bytes:
+def _render(fig, fmt: str, dpi: int) -> bytes:
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=90, bbox_inches="tight")
+    fig.savefig(buffer, format=fmt, dpi=dpi, bbox_inches="tight")
     return buffer.getvalue()
 
 
@@ -149,9 +162,12 @@ def build_report(
     progress: Callable[[int, int], None] | None = None,
     save_trials_to: str | Path | None = None,
     logs: Sequence[str | Path] = (),
+    dpi: int = 150,
+    figure_format: str = "png",
 ) -> ReportResult:
-    """Write ``output`` (HTML) and its figures as PNGs in ``<stem>_figures/`` beside it;
-    optionally the comparison table and the per-trial table as .csv, .md or .tex.
+    """Write ``output`` (HTML) and its figures in ``<stem>_figures/`` beside it, as
+    ``figure_format`` (png, svg or pdf) at ``dpi``; optionally the summary table and the
+    per-trial table (``tables.write_table``'s formats).
 
     Each bundle's log is found where ``info.json`` says, beside the bundle, or among ``logs``.
     """
@@ -160,122 +176,123 @@ def build_report(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .plots import draw_scene, draw_timeseries, timeseries_panels
+    from .plots import model_colours
 
     if not bundle_paths:
         raise BundleError("no bundles given")
     for table in (save_table_to, save_trials_to):
         if table is not None:
-            _table_suffix(Path(table))  # refused before anything is drawn
+            check_table_path(table)  # refused before anything is drawn
+    if figure_format not in FIGURE_FORMATS:
+        raise ConfigError(f"figure format {figure_format!r}: one of {', '.join(FIGURE_FORMATS)}")
+    if not _DPI_RANGE[0] <= dpi <= _DPI_RANGE[1]:
+        raise ConfigError(f"dpi {dpi}: must be in [{_DPI_RANGE[0]}, {_DPI_RANGE[1]}]")
     output = Path(output)
     if is_special(output) or output.is_dir():
         raise ConfigError(f"{output}: the report is an HTML file with a figures folder beside "
                           "it; give a file name")
     bundles = [read_bundle(p) for p in bundle_paths]
+    summary = load_bundles(bundles)
+    trials = load_bundles(bundles, per="trial")
     figures_dir = output.with_name(f"{output.stem}_figures")
     try:
         output.parent.mkdir(parents=True, exist_ok=True)
         tmp_dir = temp_dir(figures_dir)
     except OSError as exc:
         raise ConfigError(f"{output}: cannot write here: {exc.strerror or exc}") from None
-    figures: list[tuple[str, str, bytes]] = []  # (section, caption, png)
+    names: list[str] = []
     try:
-        by_log: dict[str, list[Bundle]] = {}
-        for b in bundles:
-            by_log.setdefault(b.info.get("log_name", b.path.name), []).append(b)
         scenes = {b.path: load_scenes(b, logs) for b in bundles}
-        total = sum(len(s) for s in scenes.values()) + len(by_log)
-        done = 0
-        for log_name, group in by_log.items():
-            panels = len(timeseries_panels(group))
-            fig, axes = plt.subplots(panels, 1, figsize=(8, 2 * panels), sharex=True,
-                                     squeeze=False)
-            draw_timeseries(axes[:, 0], group)
-            fig.suptitle(f"{log_name}: map quality over time", fontsize=10)
-            figures.append((log_name, f"{log_name} — metrics over time", _png(fig)))
-            plt.close(fig)
-            done += 1
-            for b in group:
-                bounds = b.info.get("world_bounds") or [0, 0, 1, 1]
-                gap = float(b.info.get("gap", 0.0))
-                for scene in scenes[b.path]:
-                    fig, ax = plt.subplots(figsize=(5, 5))
-                    caption = (f"{b.label} — trial {scene.trial} "
-                               f"({scene.t_start:.0f}–{scene.t_end:.0f} s), "
-                               f"{len(scene.fars)} FARs at trial end")
-                    draw_scene(ax, scene, bounds, gap, caption)
-                    figures.append((log_name, caption, _png(fig)))
-                    plt.close(fig)
-                    done += 1
-                    if progress is not None:
-                        progress(done, total)
-        columns, rows, best = comparison_table(bundles)
-        trial_columns, trial_rows = trials_table(bundles)
-        names = []
-        for k, (_, _, png) in enumerate(figures):
-            name = f"figure-{k:03d}.png"
-            (tmp_dir / name).write_bytes(png)
+        total = sum(len(s) for s in scenes.values()) + 2
+        colours = model_colours(bundles)
+        figures = _overview_series(plt, bundles, colours)
+        figures += _overview_maps(plt, bundles, scenes)
+        if progress is not None:
+            progress(2, total)
+        figures += _scene_figures(plt, bundles, scenes, progress, 2, total)
+        shown = []
+        for k, figure in enumerate(figures):
+            name = f"figure-{k:03d}.{figure_format}"
+            data = _render(figure.fig, figure_format, dpi)
+            (tmp_dir / name).write_bytes(data)
             names.append(name)
-        page = _html(columns, rows, best, figures, trial_columns, trial_rows)
+            if figure_format == "pdf":  # a browser does not show PDF in <img>: embed a PNG
+                data = _render(figure.fig, "png", dpi)
+            plt.close(figure.fig)
+            mime = "image/svg+xml" if figure_format == "svg" else "image/png"
+            shown.append((figure, mime, data, f"{figures_dir.name}/{name}"))
+        page = _html(summary, trials, shown)
         if figures_dir.exists():
             shutil.rmtree(figures_dir)
         tmp_dir.rename(figures_dir)
-        _atomic_write(output, page)
+        write_text_atomic(output, page)
     except BaseException:
         shutil.rmtree(tmp_dir, ignore_errors=True)
         raise
+    finally:
+        plt.close("all")
     if save_table_to is not None:
-        save_table(Path(save_table_to), columns, rows, best)
+        write_table(summary, save_table_to)
     if save_trials_to is not None:
-        save_table(Path(save_trials_to), trial_columns, trial_rows, {})
-    return ReportResult(output, [figures_dir / n for n in names], rows)
+        write_table(trials, save_trials_to, trial_columns(trials), mark_best=False)
+    return ReportResult(output, [figures_dir / n for n in names], summary)
+
+
+def trial_columns(trials: pd.DataFrame) -> list[str]:
+    """The navigation columns of a per-trial frame that hold a value somewhere."""
+    return [c for c in NAVIGATION_COLUMNS if c in trials and trials[c].notna().any()
+            and (trials[c].astype(str) != "").any()]
 
 
 _STYLE = """
-body { font-family: system-ui, sans-serif; margin: 2em; color: #222; }
-table { border-collapse: collapse; font-size: 0.8em; }
-th, td { border: 1px solid #ccc; padding: 0.25em 0.5em; text-align: right; }
-th:first-child, td:first-child { text-align: left; }
+body { font-family: system-ui, sans-serif; margin: 2em; color: #222; max-width: 1800px; }
+.scroll { overflow-x: auto; max-width: 100%; border: 1px solid #ddd; }
+table { border-collapse: collapse; font-size: 0.78em; }
+th, td { border: 1px solid #ccc; padding: 0.2em 0.45em; text-align: right; white-space: nowrap; }
+th { white-space: normal; max-width: 8em; overflow-wrap: anywhere; vertical-align: bottom; }
+th.col_heading.level0 { background: #f0f0f0; text-align: left; max-width: none; }
+td.col0, th.col0 { text-align: left; position: sticky; left: 0; background: #fff; }
 td.best { font-weight: bold; background: #e6f4e6; }
-figure { display: inline-block; margin: 0.5em; vertical-align: top; }
-figcaption { font-size: 0.75em; max-width: 460px; }
-img.scene { width: 460px; } img.series { width: 720px; }
+figure { display: inline-block; margin: 0.5em; vertical-align: top; max-width: 100%; }
+figcaption { font-size: 0.75em; max-width: 640px; }
+img { max-width: 100%; height: auto; }
+img.scene { width: 620px; }
 """
 
 
-def _html(columns, rows, best, figures, trial_columns, trial_rows) -> str:
+def _styled_table(text: pd.DataFrame, uuid: str, classes: pd.DataFrame | None = None) -> str:
+    styler = text.style.hide(axis="index").set_uuid(uuid).format(escape="html") \
+        .format_index(escape="html", axis=1)
+    if classes is not None:
+        styler = styler.set_td_classes(classes)
+    return f"<div class=\"scroll\">{styler.to_html()}</div>"
+
+
+def _html(summary: pd.DataFrame, trials: pd.DataFrame, figures) -> str:
+    columns = metric_columns(summary)
+    text = human_frame(summary, columns, grouped=True)
+    classes = marked(text.map(lambda _: ""), best_rows(summary, columns), columns,
+                     lambda _: "best")
     out = ["<!DOCTYPE html>", "<html lang=\"en\"><head><meta charset=\"utf-8\">",
            "<title>pafart-tools report</title>", f"<style>{_STYLE}</style></head><body>",
-           "<h1>pafart-tools report</h1>", "<h2>Summary metrics</h2>",
-           "<p>One row per bundle (model:log); the best value of each column is marked.</p>",
-           "<table id=\"comparison\"><thead><tr><th>bundle</th>"]
-    out += [f"<th>{html.escape(header(c))}</th>" for c in columns]
-    out.append("</tr></thead><tbody>")
-    for i, row in enumerate(rows):
-        out.append(f"<tr><td>{html.escape(str(row['bundle']))}</td>")
-        for col in columns:
-            cls = " class=\"best\"" if best.get(col) == i else ""
-            out.append(f"<td{cls}>{html.escape(_fmt(row.get(col, float('nan'))))}</td>")
-        out.append("</tr>")
-    out.append("</tbody></table>")
-    if trial_rows and trial_columns:
-        out += ["<h2>Trials</h2>", "<table id=\"trials\"><thead><tr><th>bundle</th>"]
-        out += [f"<th>{html.escape(c)}</th>" for c in trial_columns]
-        out.append("</tr></thead><tbody>")
-        for row in trial_rows:
-            out.append(f"<tr><td>{html.escape(str(row['bundle']))}</td>")
-            out += [f"<td>{html.escape(_fmt(_or_nan(row.get(c))))}</td>" for c in trial_columns]
-            out.append("</tr>")
-        out.append("</tbody></table>")
+           "<h1>pafart-tools report</h1>", "<h2>Overview</h2>",
+           "<p>One row per bundle (model:log), columns grouped; the best value of each column "
+           "is marked; an empty cell has no value. Definitions: docs/metrics.md.</p>",
+           _styled_table(text, "comparison", classes)]
+    columns = trial_columns(trials)
+    if len(trials) and columns:
+        out += ["<h2>Trials</h2>",
+                _styled_table(human_frame(trials, columns, grouped=False), "trials")]
     section = None
-    for log_name, caption, png in figures:
-        if log_name != section:
-            section = log_name
-            out.append(f"<h2>{html.escape(log_name)}</h2>")
-        kind = "series" if "over time" in caption else "scene"
-        data = base64.b64encode(png).decode()
-        out.append(f"<figure><img class=\"{kind}\" alt=\"{html.escape(caption)}\" "
-                   f"src=\"data:image/png;base64,{data}\"><figcaption>"
-                   f"{html.escape(caption)}</figcaption></figure>")
+    for figure, mime, data, link in figures:
+        if figure.section != section:
+            section = figure.section
+            if section != "Overview":
+                out.append(f"<h2>{html.escape(section)}</h2>")
+        encoded = base64.b64encode(data).decode()
+        caption = html.escape(figure.caption)
+        out.append(f"<figure><img class=\"{figure.kind}\" alt=\"{caption}\" "
+                   f"src=\"data:{mime};base64,{encoded}\"><figcaption>{caption} "
+                   f"(<a href=\"{html.escape(link)}\">file</a>)</figcaption></figure>")
     out.append("</body></html>")
     return "\n".join(out)

@@ -1,0 +1,163 @@
+"""The learned map as an occupancy grid, the form a robot stack reads (nav2, map_server, RViz).
+
+Cells of ``resolution`` metres over the world bounds, row 0 at the bottom (y min), as
+``nav_msgs/OccupancyGrid`` lays them out: 100 where a map box covers the cell (box interiors
+occupied), 0 where a beam with a return has crossed the cell on its way to the surface it hit
+(observed free), −1 (unknown) elsewhere. A box covers the cells from the one holding its lower
+corner to the one holding its upper corner, so a box thinner than a cell still marks one.
+``map_server_pair`` writes the grid as nav2's map_server reads it (a YAML and a PGM).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from .errors import ConfigError
+from .types import Pose2D, Scan
+
+__all__ = ["DEFAULT_RESOLUTION", "MAX_CELLS", "FreeSpace", "GridGeometry", "box_cells",
+           "grid_geometry", "map_server_yaml", "occupancy", "pgm"]
+
+DEFAULT_RESOLUTION = 0.05
+MAX_CELLS = 16_000_000  # 16 MB per snapshot: a 200 m × 200 m building at 0.05 m
+OCCUPIED, FREE, UNKNOWN = 100, 0, -1
+
+
+class GridGeometry:
+    """Where the cells are: origin (x0, y0) of cell (0, 0)'s lower-left corner, cell size,
+    width (columns, x) and height (rows, y)."""
+
+    def __init__(self, x0: float, y0: float, resolution: float, width: int, height: int):
+        self.x0, self.y0, self.resolution = float(x0), float(y0), float(resolution)
+        self.width, self.height = int(width), int(height)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.height, self.width
+
+
+def grid_geometry(bounds, resolution: float = DEFAULT_RESOLUTION) -> GridGeometry:
+    """The grid over ``bounds`` (x0, y0, x1, y1); a resolution that gives more than
+    ``MAX_CELLS`` cells is refused with the finest one allowed."""
+    x0, y0, x1, y1 = (float(v) for v in bounds)
+    if not (math.isfinite(resolution) and 0.001 <= resolution <= 100):
+        raise ConfigError(f"grid resolution must lie in [0.001, 100] m, got {resolution}")
+    width = max(1, math.ceil((x1 - x0) / resolution))
+    height = max(1, math.ceil((y1 - y0) / resolution))
+    if width * height > MAX_CELLS:
+        finest = math.ceil(math.sqrt((x1 - x0) * (y1 - y0) / MAX_CELLS) * 1000) / 1000
+        raise ConfigError(f"grid resolution {resolution} m gives {width} × {height} cells over "
+                          f"this world; at most {MAX_CELLS:,} (use {finest} m or coarser)")
+    return GridGeometry(x0, y0, resolution, width, height)
+
+
+@njit(cache=True)
+def _trace_beams(free, x0, y0, res, sx, sy, ex, ey):  # pragma: no cover - numba
+    """Mark the cells each segment (sx, sy) → (ex[k], ey[k]) crosses before the one holding its
+    end (Amanatides & Woo's traversal), inside the grid."""
+    height, width = free.shape
+    fx = (sx - x0) / res
+    fy = (sy - y0) / res
+    for k in range(ex.shape[0]):
+        tx = (ex[k] - x0) / res
+        ty = (ey[k] - y0) / res
+        i, j = math.floor(fx), math.floor(fy)
+        end_i, end_j = math.floor(tx), math.floor(ty)
+        dx, dy = tx - fx, ty - fy
+        step_i = 1 if dx > 0 else -1
+        step_j = 1 if dy > 0 else -1
+        t_x = ((i + (1 if dx > 0 else 0)) - fx) / dx if dx != 0 else np.inf
+        t_y = ((j + (1 if dy > 0 else 0)) - fy) / dy if dy != 0 else np.inf
+        d_x = abs(1.0 / dx) if dx != 0 else np.inf
+        d_y = abs(1.0 / dy) if dy != 0 else np.inf
+        for _ in range(abs(end_i - i) + abs(end_j - j)):
+            if 0 <= i < width and 0 <= j < height:
+                free[j, i] = True
+            if t_x < t_y:
+                i += step_i
+                t_x += d_x
+            else:
+                j += step_j
+                t_y += d_y
+
+
+class FreeSpace:
+    """The cells observed free so far: crossed by a beam that returned."""
+
+    def __init__(self, geometry: GridGeometry) -> None:
+        self.geometry = geometry
+        self.free = np.zeros(geometry.shape, dtype=np.bool_)
+
+    def observe(self, scan: Scan, sensor: Pose2D) -> None:
+        r = scan.ranges_m
+        ok = np.isfinite(r) & (r <= scan.range_max) & (r >= scan.range_min)
+        a = sensor.theta + scan.angles_rad[ok]
+        g = self.geometry
+        _trace_beams(self.free, g.x0, g.y0, g.resolution, float(sensor.x), float(sensor.y),
+                     sensor.x + r[ok] * np.cos(a), sensor.y + r[ok] * np.sin(a))
+
+    def grid(self, rects: np.ndarray) -> np.ndarray:
+        """The occupancy grid (int8, rows from y min) with ``rects`` as the occupied boxes."""
+        return occupancy(rects, self.geometry, self.free)
+
+
+def _box_ranges(rects: np.ndarray, g: GridGeometry) -> tuple[np.ndarray, ...]:
+    """Each box's first and last cell column and row, for the boxes that meet the grid."""
+    rects = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
+    lo_i = np.floor((rects[:, 0] - g.x0) / g.resolution)
+    hi_i = np.floor((rects[:, 2] - g.x0) / g.resolution)
+    lo_j = np.floor((rects[:, 1] - g.y0) / g.resolution)
+    hi_j = np.floor((rects[:, 3] - g.y0) / g.resolution)
+    inside = (hi_i >= 0) & (lo_i < g.width) & (hi_j >= 0) & (lo_j < g.height)
+    lo_i, hi_i = (np.clip(v[inside], 0, g.width - 1).astype(np.intp) for v in (lo_i, hi_i))
+    lo_j, hi_j = (np.clip(v[inside], 0, g.height - 1).astype(np.intp) for v in (lo_j, hi_j))
+    return lo_i, hi_i, lo_j, hi_j
+
+
+@njit(cache=True)
+def _paint(cells, value, lo_i, hi_i, lo_j, hi_j):  # pragma: no cover - numba
+    for k in range(lo_i.shape[0]):
+        cells[lo_j[k]:hi_j[k] + 1, lo_i[k]:hi_i[k] + 1] = value
+
+
+def box_cells(rects: np.ndarray, geometry: GridGeometry) -> np.ndarray:
+    """A (height, width) mask of the cells that the boxes cover."""
+    mask = np.zeros(geometry.shape, dtype=np.bool_)
+    _paint(mask, True, *_box_ranges(rects, geometry))
+    return mask
+
+
+def occupancy(rects: np.ndarray, geometry: GridGeometry,
+              free: np.ndarray | None = None) -> np.ndarray:
+    """The occupancy grid of ``rects`` with ``free`` (a mask of observed-free cells)."""
+    if free is None:
+        out = np.full(geometry.shape, UNKNOWN, dtype=np.int8)
+    else:
+        out = np.where(free, np.int8(FREE), np.int8(UNKNOWN))
+    _paint(out, np.int8(OCCUPIED), *_box_ranges(rects, geometry))
+    return out
+
+
+# map_server's trinary convention: occupied black, free white, unknown grey
+_PIXEL = {OCCUPIED: 0, FREE: 254, UNKNOWN: 205}
+
+
+def pgm(grid: np.ndarray) -> bytes:
+    """A binary PGM (P5) of an occupancy grid, top row first (the image's y axis points down)."""
+    pixels = np.full(grid.shape, _PIXEL[UNKNOWN], dtype=np.uint8)
+    pixels[grid == OCCUPIED] = _PIXEL[OCCUPIED]
+    pixels[grid == FREE] = _PIXEL[FREE]
+    height, width = grid.shape
+    return f"P5\n{width} {height}\n255\n".encode() + np.flipud(pixels).tobytes()
+
+
+def map_server_yaml(image: str | Path, geometry: GridGeometry) -> str:
+    """The YAML nav2's map_server loads beside the PGM (trinary mode, origin the lower-left
+    corner of the image)."""
+    return (f"image: {Path(image).name}\nmode: trinary\nresolution: {geometry.resolution!r}\n"
+            f"origin: [{geometry.x0!r}, {geometry.y0!r}, 0.0]\nnegate: 0\n"
+            "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
