@@ -310,7 +310,7 @@ def load_bundles(paths: Iterable[str | Path | Bundle], per: str = "run") -> pd.D
                  "log_sha256": b.info.get("log_sha256"), **params}
         rows = {"run": [b.summary], "trial": b.trials, "evaluation": b.timeseries}[per]
         data = pd.DataFrame(rows)
-        frame = pd.concat([pd.DataFrame([ident] * len(data)), data.drop(
+        frame = pd.concat([pd.DataFrame([ident] * len(data), columns=list(ident)), data.drop(
             columns=[c for c in data.columns if c in ident])], axis=1)
         frames.append(frame)
     if not frames:

@@ -192,3 +192,24 @@ def test_legend_colours_match_lines_one_colour_per_model(bundles: list[Path]) ->
             assert colour_of[model] == to_rgba(lines[label].get_color()), (model, keys)
     assert len(set(colour_of.values())) == len(colour_of) == 2
     plt.close(fig)
+
+
+def test_a_bundle_without_trials_gives_an_empty_table_in_every_format(bundles: list[Path],
+                                                                      tmp_path: Path) -> None:
+    empty = tmp_path / "no-trials"
+    shutil.copytree(bundles[0], empty)
+    header_line = (empty / "trials.csv").read_text().splitlines()[0]
+    (empty / "trials.csv").write_text(header_line + "\n")  # a log without trial events
+    trials = load_bundles([empty], per="trial")
+    assert len(trials) == 0 and {"bundle", "label", "model", "log"} <= set(trials.columns)
+    for fmt in TABLE_FORMATS:
+        if fmt == ".parquet":
+            pytest.importorskip("pyarrow")
+        assert write_table(trials, tmp_path / f"t{fmt}").is_file()
+    out = tmp_path / "r.html"
+    from click.testing import CliRunner
+
+    from cli.main import cli
+    result = CliRunner().invoke(cli, ["report", str(empty), "-o", str(out), "--save-trials",
+                                      str(tmp_path / "trials.md")])
+    assert result.exit_code == 0, result.output
