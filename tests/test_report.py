@@ -231,3 +231,12 @@ def test_scene_titles_count_the_models_categories(two_bundles: list[Path], tmp_p
     assert len(captions) == len(cells)
     for caption, n in zip(captions, cells, strict=True):
         assert f"{n} categories, drawn as " in caption  # cells, not the merged runs drawn
+    # a log without trials: the last evaluation's count
+    (grid / "trials.csv").write_text((grid / "trials.csv").read_text().splitlines()[0] + "\n")
+    assert CliRunner().invoke(cli, ["report", str(grid), "-o", str(out)]).exit_code == 0
+    page = _Page()
+    page.feed(out.read_text())
+    with open(grid / "timeseries.csv") as f:
+        last = int(list(csv.DictReader(f))[-1]["n_categories"])
+    captions = [i["alt"] for i in page.images if i.get("class") == "scene"]
+    assert captions and f"{last} categories, drawn as " in captions[-1]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+import math
 import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -52,18 +53,22 @@ class _Figure:
     fig: object
 
 
-def _trial_categories(bundle: Bundle, trial: int) -> int | None:
+def _categories_at(bundle: Bundle, scene: TrialScene) -> int | None:
+    """The model's own count at the scene's end: trials.csv's, else the last evaluation's at
+    or before it (a log without trials)."""
     for row in bundle.trials:
-        if row.get("trial") == trial and isinstance(row.get("n_categories"), int):
+        if row.get("trial") == scene.trial and isinstance(row.get("n_categories"), int):
             return row["n_categories"]
-    return None
+    rows = [r for r in bundle.timeseries if r.get("t", math.inf) <= scene.t_end + 1e-6
+            and isinstance(r.get("n_categories"), int)]
+    return rows[-1]["n_categories"] if rows else None
 
 
 def _map_size(bundle: Bundle, scene: TrialScene) -> str:
     """The map's size at the scene's end: the model's own count (the grid's occupied cells),
     and the boxes drawn when the model merges them."""
     boxes = len(scene.fars)
-    n = _trial_categories(bundle, scene.trial)
+    n = _categories_at(bundle, scene)
     return f"{boxes} FARs" if n is None or n == boxes else \
         f"{n} categories, drawn as {boxes} boxes"
 
