@@ -140,7 +140,8 @@ def table_text(frame: pd.DataFrame, suffix: str, columns: Sequence[str] | None =
     if suffix == ".md":
         text = marked(human_frame(frame, columns, grouped=False), best, columns,
                        lambda t: f"**{t}**")
-        return text.to_markdown(index=False, disable_numparse=True) + "\n"
+        return text.to_markdown(index=False, disable_numparse=True, colalign=(
+            "left", *["right"] * len(columns))) + "\n"
     text = human_frame(frame, columns, grouped=any(metric(c) for c in columns))
     bold = marked(text.map(lambda _: ""), best, columns, lambda _: "textbf: --rwrap;")
     styler = text.style.hide(axis="index").format(escape="latex") \
