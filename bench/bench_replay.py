@@ -6,7 +6,8 @@ The log is Experiment 2's world and routes with a 360° laser of 360 beams and 4
 second trial driven again, so that the log is about --repeat times as long). Each replay runs
 in a fresh subprocess so that its peak memory is its own: peak RSS should not grow with the
 log's length. ``--stages`` also splits one pafartna replay into its stages, per scan: reading
-the log, mapping, filing the true surface points, and the 1 s evaluations.
+the log, mapping, filing the true surface points, the 1 s evaluations, and map.mcap's
+OccupancyGrid (beams traced per scan, a grid per evaluation: a replay with and without it).
 """
 
 from __future__ import annotations
@@ -98,10 +99,11 @@ def observe():
 
 cadence = best(lambda: replay(log, out + ".1", every=1.0))
 ends_only = best(lambda: replay(log, out + ".0", every=1e6))
+no_grid = best(lambda: replay(log, out + ".g", every=1.0, occupancy_resolution=0))
 n = len(steps)
 print(json.dumps({"read": best(read) / n, "mapping": best(mapping) / n,
                   "observe": best(observe) / n, "evaluations": (cadence - ends_only) / n,
-                  "replay": cadence / n}))
+                  "occupancy": (cadence - no_grid) / n, "replay": cadence / n}))
 """
 
 

@@ -55,34 +55,48 @@ def grid_geometry(bounds, resolution: float = DEFAULT_RESOLUTION) -> GridGeometr
     return GridGeometry(x0, y0, resolution, width, height)
 
 
+@njit(cache=True, inline="always")
+def _trace(free, x0, y0, res, sx, sy, ex, ey):  # pragma: no cover - numba
+    """Mark the cells the segment (sx, sy) → (ex, ey) crosses before the one holding its end
+    (Amanatides & Woo's traversal), inside the grid."""
+    height, width = free.shape
+    fx, fy = (sx - x0) / res, (sy - y0) / res
+    tx, ty = (ex - x0) / res, (ey - y0) / res
+    i, j = math.floor(fx), math.floor(fy)
+    end_i, end_j = math.floor(tx), math.floor(ty)
+    dx, dy = tx - fx, ty - fy
+    step_i = 1 if dx > 0 else -1
+    step_j = 1 if dy > 0 else -1
+    t_x = ((i + (1 if dx > 0 else 0)) - fx) / dx if dx != 0 else np.inf
+    t_y = ((j + (1 if dy > 0 else 0)) - fy) / dy if dy != 0 else np.inf
+    d_x = abs(1.0 / dx) if dx != 0 else np.inf
+    d_y = abs(1.0 / dy) if dy != 0 else np.inf
+    for _ in range(abs(end_i - i) + abs(end_j - j)):
+        if 0 <= i < width and 0 <= j < height:
+            free[j, i] = True
+        if t_x < t_y:
+            i += step_i
+            t_x += d_x
+        else:
+            j += step_j
+            t_y += d_y
+
+
 @njit(cache=True)
 def _trace_beams(free, x0, y0, res, sx, sy, ex, ey):  # pragma: no cover - numba
-    """Mark the cells each segment (sx, sy) → (ex[k], ey[k]) crosses before the one holding its
-    end (Amanatides & Woo's traversal), inside the grid."""
-    height, width = free.shape
-    fx = (sx - x0) / res
-    fy = (sy - y0) / res
     for k in range(ex.shape[0]):
-        tx = (ex[k] - x0) / res
-        ty = (ey[k] - y0) / res
-        i, j = math.floor(fx), math.floor(fy)
-        end_i, end_j = math.floor(tx), math.floor(ty)
-        dx, dy = tx - fx, ty - fy
-        step_i = 1 if dx > 0 else -1
-        step_j = 1 if dy > 0 else -1
-        t_x = ((i + (1 if dx > 0 else 0)) - fx) / dx if dx != 0 else np.inf
-        t_y = ((j + (1 if dy > 0 else 0)) - fy) / dy if dy != 0 else np.inf
-        d_x = abs(1.0 / dx) if dx != 0 else np.inf
-        d_y = abs(1.0 / dy) if dy != 0 else np.inf
-        for _ in range(abs(end_i - i) + abs(end_j - j)):
-            if 0 <= i < width and 0 <= j < height:
-                free[j, i] = True
-            if t_x < t_y:
-                i += step_i
-                t_x += d_x
-            else:
-                j += step_j
-                t_y += d_y
+        _trace(free, x0, y0, res, sx, sy, ex[k], ey[k])
+
+
+@njit(cache=True)
+def _trace_scan(free, x0, y0, res, sx, sy, theta, angles, ranges, range_min, range_max
+                ):  # pragma: no cover - numba
+    """Every beam of a scan that returned, from the sensor at (sx, sy, theta)."""
+    for k in range(ranges.shape[0]):
+        r = ranges[k]
+        if np.isfinite(r) and range_min <= r <= range_max:
+            a = theta + angles[k]
+            _trace(free, x0, y0, res, sx, sy, sx + r * np.cos(a), sy + r * np.sin(a))
 
 
 class FreeSpace:
@@ -93,12 +107,10 @@ class FreeSpace:
         self.free = np.zeros(geometry.shape, dtype=np.bool_)
 
     def observe(self, scan: Scan, sensor: Pose2D) -> None:
-        r = scan.ranges_m
-        ok = np.isfinite(r) & (r <= scan.range_max) & (r >= scan.range_min)
-        a = sensor.theta + scan.angles_rad[ok]
         g = self.geometry
-        _trace_beams(self.free, g.x0, g.y0, g.resolution, float(sensor.x), float(sensor.y),
-                     sensor.x + r[ok] * np.cos(a), sensor.y + r[ok] * np.sin(a))
+        _trace_scan(self.free, g.x0, g.y0, g.resolution, float(sensor.x), float(sensor.y),
+                    float(sensor.theta), scan.angles_rad, scan.ranges_m,
+                    float(scan.range_min), float(scan.range_max))
 
     def grid(self, rects: np.ndarray) -> np.ndarray:
         """The occupancy grid (int8, rows from y min) with ``rects`` as the occupied boxes."""
