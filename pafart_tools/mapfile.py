@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -46,10 +47,12 @@ class MapWriter:
         # takes 3× fewer bytes than lz4 for it (an Intel-lab grid: 12 against 36 KB) in 1 ms
         self.writer = LogWriter(Path(path), {"source": "replay"}, compression="zstd").open()
         self._metrics_channel: int | None = None
+        self._stamps: list[int] = []  # of the snapshots, for the metrics written at the end
 
     def snapshot(self, stamp_ns: int, rects: np.ndarray,
                  occupancy: tuple[GridGeometry, np.ndarray] | None = None) -> None:
         """The map's (N, 4) boxes x0, y0, x1, y1 at ``stamp_ns``, and its occupancy grid."""
+        self._stamps.append(stamp_ns)
         self.writer.write_raw(MAP_TOPIC, _TYPE, stamp_ns, cdr.encode_triangle_marker(
             stamp_ns, "map", "fars", 0, cdr.box_triangles(rects, _Z), _COLOUR))
         if occupancy is not None:
@@ -58,8 +61,10 @@ class MapWriter:
                 stamp_ns, "map", g.resolution, (g.x0, g.y0), grid))
 
     def metrics(self, rows: list[dict]) -> None:
-        """The evaluation rows (``t`` in seconds, metric values) as JSON messages with a JSON
-        schema, each at its evaluation's stamp; a missing value is null."""
+        """The evaluation rows (``t`` in seconds, metric values), one per snapshot in order, as
+        JSON messages with a JSON schema at their snapshots' stamps; a missing value is null."""
+        if len(rows) != len(self._stamps):
+            raise ValueError(f"{len(rows)} metric rows for {len(self._stamps)} snapshots")
         writer = self.writer.mcap_writer
         if self._metrics_channel is None:
             fields = sorted({k for row in rows for k, v in row.items()
@@ -69,8 +74,7 @@ class MapWriter:
             sid = writer.register_schema("pafart.Evaluation", "jsonschema",
                                          json.dumps(schema).encode())
             self._metrics_channel = writer.register_channel(METRICS_TOPIC, "json", sid)
-        for k, row in enumerate(rows):
-            stamp = round(row["t"] * 1e9)
+        for k, (stamp, row) in enumerate(zip(self._stamps, rows, strict=True)):
             body = {key: (None if isinstance(v, float) and not math.isfinite(v) else v)
                     for key, v in row.items()}
             writer.add_message(self._metrics_channel, stamp, json.dumps(body).encode(), stamp,
@@ -81,6 +85,18 @@ class MapWriter:
 
     def abort(self) -> None:
         self.writer.abort()
+
+
+@contextmanager
+def _reading(path: Path, what: str, error: type[Exception]) -> Iterator[None]:
+    """mcap and the decoders raise many kinds on damaged input: one ``error`` line for all."""
+    try:
+        yield
+    except error:
+        raise
+    except Exception as exc:
+        raise error(f"{path}: damaged {what} ({type(exc).__name__}: {str(exc)[:80]}); replay "
+                    "the log again") from None
 
 
 def _last_at(path: Path, topic: str, at_ns: int | None, error: type[Exception]
@@ -104,16 +120,11 @@ def snapshot_at(path: str | Path, at_ns: int | None = None, error: type[Exceptio
     """The boxes of the snapshot at ``at_ns`` (the last at or before it, else the first;
     default the last of all) and its stamp; None when the file holds none."""
     path = Path(path)
-    try:
+    with _reading(path, "map snapshots", error):
         found = _last_at(path, MAP_TOPIC, at_ns, error)
         if found is None:
             return None
         return found[0], cdr.triangle_boxes(cdr.decode_triangle_points(found[1]))
-    except error:
-        raise
-    except Exception as exc:
-        raise error(f"{path}: damaged map snapshots ({type(exc).__name__}: "
-                    f"{str(exc)[:80]}); replay the log again") from None
 
 
 def read_occupancy(path: str | Path, at_ns: int | None = None,
@@ -123,18 +134,13 @@ def read_occupancy(path: str | Path, at_ns: int | None = None,
     the last of all): its stamp, geometry and (height, width) int8 cells; None when the file
     holds none (replayed without one)."""
     path = Path(path)
-    try:
+    with _reading(path, "occupancy grid", error):
         found = _last_at(path, GRID_TOPIC, at_ns, error)
         if found is None:
             return None
         resolution, (x0, y0), grid = cdr.decode_occupancy_grid(found[1])
         resolution = float(f"{resolution:.7g}")  # the message's float32, as it was given
         return found[0], GridGeometry(x0, y0, resolution, grid.shape[1], grid.shape[0]), grid
-    except error:
-        raise
-    except Exception as exc:
-        raise error(f"{path}: damaged occupancy grid ({type(exc).__name__}: "
-                    f"{str(exc)[:80]}); replay the log again") from None
 
 
 def read_snapshots(path: str | Path, stamps: Iterable[int] | None = None,
@@ -147,21 +153,15 @@ def read_snapshots(path: str | Path, stamps: Iterable[int] | None = None,
     path = Path(path)
     wanted = None if stamps is None else sorted(set(stamps))
     chosen: dict[int, tuple[int, bytes]] = {}
-    try:
-        with open(regular_file(path, error), "rb") as f:
-            for _, _, message in make_reader(f).iter_messages(topics=[MAP_TOPIC]):
-                t = message.log_time
-                if wanted is None:
-                    chosen[t] = (t, message.data)
-                    continue
-                for stamp in wanted:
-                    best = chosen.get(stamp)
-                    if best is None or best[0] <= t <= stamp:
-                        chosen[stamp] = (t, message.data)
+    with _reading(path, "map snapshots", error), open(regular_file(path, error), "rb") as f:
+        for _, _, message in make_reader(f).iter_messages(topics=[MAP_TOPIC]):
+            t = message.log_time
+            if wanted is None:
+                chosen[t] = (t, message.data)
+                continue
+            for stamp in wanted:
+                best = chosen.get(stamp)
+                if best is None or best[0] <= t <= stamp:
+                    chosen[stamp] = (t, message.data)
         return {stamp: cdr.triangle_boxes(cdr.decode_triangle_points(data))
                 for stamp, (_, data) in chosen.items()}
-    except error:
-        raise
-    except Exception as exc:  # mcap and the decoder raise many kinds on damaged input
-        raise error(f"{path}: damaged map snapshots ({type(exc).__name__}: "
-                    f"{str(exc)[:80]}); replay the log again") from None
