@@ -366,3 +366,30 @@ def test_learning_equals_artlib_fuzzy_art(stream: str, rho: float) -> None:
     assert net.n_categories == len(reference.W) > 10
     assert np.array_equal(net.weights, np.array(reference.W))
 
+
+
+@settings(max_examples=60, deadline=None)
+@given(rho=st.sampled_from([0.9, 0.95]), seed=st.integers(0, 2**32 - 1),
+       ops=st.lists(_op, min_size=1, max_size=30))
+def test_a_network_at_exactly_full_capacity_still_equals_full_search(rho: float, seed: int,
+                                                                     ops: list) -> None:
+    """16 categories in arrays of 16: the index's links use every slot, none spare (mutmut: a
+    link that wrote one slot past a list's end survived while a spare slot took the write)."""
+    fast, slow = PAFARTNA(rho=rho, capacity=16), PAFARTNA(rho=rho, index=False, capacity=16)
+    rng = np.random.default_rng(seed)
+    for net in (fast, slow):
+        for k in range(16):
+            cx, cy = (k % 4 + rng.uniform(0.1, 0.4)) / 4, (k // 4 + rng.uniform(0.1, 0.4)) / 4
+            net.direct_create([cx, cy], [cx + 0.01, cy + 0.01])
+        rng = np.random.default_rng(seed)
+    assert fast.n_categories == 16
+    moves = np.random.default_rng(seed + 1)
+    for _ in range(8):  # refile categories into other cells while no slot is spare
+        j = int(moves.integers(16))
+        lo = moves.uniform(0, 0.95, size=2)
+        assert _apply(fast, ("update", j, lo, lo + 0.01)) == \
+            _apply(slow, ("update", j, lo, lo + 0.01))
+        _assert_same(fast, slow)
+    for op in ops:
+        assert _apply(fast, op) == _apply(slow, op)
+        _assert_same(fast, slow)
