@@ -46,5 +46,5 @@ case "$which" in
   *) echo "make_report.sh: unknown report '$which' (paper, real or navigation)" >&2; exit 2 ;;
 esac
 mkdir -p "reports/$which"
-pafart report "${bundles[@]}" -o "reports/$which/report.html" \
+pafart report "${bundles[@]}" -o "reports/$which/report.html" --dpi 100 \
   --save-table "reports/$which/table.md" --save-trials "reports/$which/trials.md"
