@@ -44,6 +44,7 @@ _COMMANDS = {
     "models": ("models", "models_command"),
     "recover": ("recover", "recover_command"),
     "export": ("export", "export_group"),
+    "sweep": ("sweep", "sweep_command"),
 }
 
 
@@ -96,6 +97,7 @@ def cli() -> None:
     demo     record, replay and report the paper's Experiment 2
     recover  a log cut off mid-write -> a valid log of its complete part
     export   a map (map_server YAML + PGM, boxes) or a trajectory (TUM, KITTI)
+    sweep    logs x models x parameters on Dask -> bundles + sweep.csv
     """
 
 

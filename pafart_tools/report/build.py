@@ -9,6 +9,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+import json
 import math
 import shutil
 from collections.abc import Callable, Sequence
@@ -154,6 +155,44 @@ def _scene_figures(plt, bundles: Sequence[Bundle], scenes, progress, done: int, 
     return out
 
 
+def _expand(paths: Sequence[str | Path]) -> tuple[list[Path], list[pd.DataFrame]]:
+    """Bundles, with each sweep directory (``pafart sweep``'s output) replaced by its runs'
+    bundles; and the sweeps' tables."""
+    from ..sweep import SWEEP_INFO, SWEEP_TABLE
+
+    bundles, sweeps = [], []
+    for p in map(Path, paths):
+        if (p / SWEEP_INFO).is_file() and not (p / "info.json").is_file():
+            table = pd.read_csv(p / SWEEP_TABLE)
+            if not {"status", "bundle", "log", "model"} <= set(table.columns):
+                raise BundleError(f"{p / SWEEP_TABLE}: not a sweep table")
+            table.attrs["swept"] = json.loads((p / SWEEP_INFO).read_text()).get("swept", [])
+            sweeps.append(table)
+            bundles += [p / Path(b).name for b in table.bundle[table.status == "ok"]]
+        else:
+            bundles.append(p)
+    return bundles, sweeps
+
+
+def _sweep_figures(plt, sweeps: list[pd.DataFrame], colours) -> list[_Figure]:
+    """Each swept parameter: every metric against it, one line per log and model."""
+    from .plots import SWEEP_METRICS, draw_sweep
+
+    out = []
+    for table in sweeps:
+        metrics = [m for m in SWEEP_METRICS if m in table and table[m].notna().any()]
+        for parameter in table.attrs["swept"]:
+            if parameter not in table or not metrics:
+                continue
+            fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics), 3.0),
+                                     squeeze=False)
+            draw_sweep(axes[0], table, parameter, metrics, colours)
+            fig.suptitle(f"sweep of {parameter}", fontsize=10)
+            fig.tight_layout()
+            out.append(_Figure("Overview", f"metrics against {parameter}", "series", fig))
+    return out
+
+
 def _render(fig, fmt: str, dpi: int) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format=fmt, dpi=dpi, bbox_inches="tight")
@@ -196,7 +235,10 @@ def build_report(
     if is_special(output) or output.is_dir():
         raise ConfigError(f"{output}: the report is an HTML file with a figures folder beside "
                           "it; give a file name")
-    bundles = [read_bundle(p) for p in bundle_paths]
+    paths, sweeps = _expand(bundle_paths)
+    if not paths:
+        raise BundleError(f"{bundle_paths[0]}: the sweep has no successful run to report")
+    bundles = [read_bundle(p) for p in paths]
     summary = load_bundles(bundles)
     trials = load_bundles(bundles, per="trial")
     figures_dir = output.with_name(f"{output.stem}_figures")
@@ -210,7 +252,8 @@ def build_report(
         scenes = {b.path: load_scenes(b, logs) for b in bundles}
         total = sum(len(s) for s in scenes.values()) + 2
         colours = model_colours(bundles)
-        figures = _overview_series(plt, bundles, colours)
+        figures = _sweep_figures(plt, sweeps, colours)
+        figures += _overview_series(plt, bundles, colours)
         figures += _overview_maps(plt, bundles, scenes)
         if progress is not None:
             progress(2, total)

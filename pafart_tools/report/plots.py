@@ -15,7 +15,8 @@ from ..bundle import Bundle
 from ..metric_table import header
 from .scene import TrialScene
 
-__all__ = ["draw_scene", "draw_timeseries", "model_colours", "scene_size", "timeseries_panels"]
+__all__ = ["SWEEP_METRICS", "draw_scene", "draw_sweep", "draw_timeseries", "model_colours",
+           "scene_size", "timeseries_panels"]
 
 # The panels, each one or two metrics (solid, dashed): ground truth first, then predictions.
 PANELS = [("false_occupied_area",), ("phantom_fars",), ("preservation", "rejection"),
@@ -159,6 +160,31 @@ def draw_timeseries(axes: Sequence[Axes], bundles: Sequence[Bundle],
         if ax.lines:
             ax.legend(fontsize=6, loc="best", ncol=2 if len(keys) > 1 else 1)
     axes[-1].set_xlabel("log time (s); dotted: world changes", fontsize=8)
+
+
+# What a sweep's figure draws against each swept parameter: quality, then the map's size.
+SWEEP_METRICS = ("false_occupied_area", "free_intrusion_mean", "hit_coverage_mean",
+                 "n_categories", "model_bytes")
+
+
+def draw_sweep(axes: Sequence[Axes], table, parameter: str, metrics: Sequence[str],
+               colours: dict[str, str]) -> None:
+    """Each metric against ``parameter``: one line per log and model (colour per model,
+    marker per log), over the sweep table's successful runs."""
+    rows = table[(table.status == "ok") & table[parameter].notna()]
+    markers = "osD^vP*X"
+    logs = sorted(rows.log.unique())
+    for ax, key in zip(axes, metrics, strict=True):
+        for (log, model), group in rows.groupby(["log", "model"], sort=False):
+            group = group.sort_values(parameter)
+            ax.plot(group[parameter], group[key], "-", marker=markers[logs.index(log) % 8],
+                    ms=4, lw=1.2, color=colours.get(model, "C0"), label=f"{model} · {log}")
+        ax.set_xlabel(parameter, fontsize=8)
+        ax.set_ylabel(header(key).replace("_", " "), fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+        if ax.lines:
+            ax.legend(fontsize=6, loc="best")
 
 
 def _num(value) -> float:
