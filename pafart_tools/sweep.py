@@ -20,6 +20,7 @@ from typing import Any
 
 import pandas as pd
 
+from .atomic import remove_stale_partials
 from .bundle import file_sha256, load_bundles
 from .errors import ConfigError, PafartError
 from .logio import open_log
@@ -111,8 +112,13 @@ def plan_sweep(logs: Sequence[str | Path], models: Sequence[str],
 
 def _replay_run(log: str, bundle: str, model: str, settings: dict[str, Any]) -> dict[str, Any]:
     """One run on a worker: the bundle, or the error in one line (never an exception)."""
+    import socket
+
     from .replay import replay
 
+    if not Path(log).is_file():
+        return {"status": "failed", "error": f"{log}: not visible on worker "
+                f"{socket.gethostname()}; the workers must see the logs at the same path"}
     try:
         replay(log, bundle, model=model, settings=settings)
     except PafartError as exc:
@@ -190,6 +196,7 @@ def sweep(logs: Sequence[str | Path], models: Sequence[str], output: str | Path,
         from dask.distributed import as_completed
 
         own, cluster = (client, None) if client is not None else _client(workers, scheduler)
+        futures = {}
         try:
             futures = {own.submit(_replay_run, str(runs[k].log), str(output / runs[k].name),
                                   runs[k].model, runs[k].settings, pure=False): k for k in todo}
@@ -203,11 +210,16 @@ def sweep(logs: Sequence[str | Path], models: Sequence[str], output: str | Path,
                 done += 1
                 if progress is not None:
                     progress(done, len(runs))
+        except BaseException:  # Ctrl-C, SIGTERM: nothing more starts; finished bundles stay
+            own.cancel(list(futures))
+            raise
         finally:
             if client is None:
                 own.close()
                 if cluster is not None:
                     cluster.close()
+            for run in runs:  # the partials of runs whose worker was stopped mid-replay
+                remove_stale_partials(output / run.name)
     table = _table(runs, outcome, output, list(grid or {}))
     write_table(table, output / SWEEP_TABLE)
     with contextlib.suppress(ConfigError):  # no pyarrow: the CSV is the table

@@ -189,3 +189,44 @@ def test_report_of_a_sweep_draws_each_metric_against_the_swept_parameter(
             x, y = lines[f"{model} · smoke"].get_data()
             assert list(x) == list(rows.max_far_size) and list(y) == list(rows[key])
     plt.close(fig)
+
+
+def test_interrupting_a_sweep_keeps_finished_bundles_and_no_partials(tmp_path: Path) -> None:
+    import signal
+
+    from pafart_tools.bundle import read_bundle
+    from pafart_tools.record import record
+
+    log = tmp_path / "exp2.mcap"
+    record("exp2-object-removed", log)
+    out = tmp_path / "sw"
+    process = subprocess.Popen(
+        [*PAFART, "sweep", str(log), "-o", str(out), "--workers", "1", "--grid",
+         "max_far_size=0.2,0.25,0.3,0.35,0.4,0.5,0.6,0.8"], stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    end = time.monotonic() + 120
+    while time.monotonic() < end and not list(out.glob("*/summary.json")):
+        time.sleep(0.1)
+    assert list(out.glob("*/summary.json")), "no run finished"
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err
+    assert not [p for p in out.rglob("*") if ".partial" in p.name]
+    finished = [p for p in out.iterdir() if p.is_dir()]
+    assert finished and len(finished) < 8
+    for bundle in finished:
+        read_bundle(bundle)  # whole, readable
+    again = subprocess.run([*PAFART, "sweep", str(log), "-o", str(out), "--workers", "1",
+                            "--resume", "--grid", "max_far_size=0.2,0.25,0.3,0.35,0.4,0.5,"
+                            "0.6,0.8"], capture_output=True, text=True, timeout=300,
+                           check=False)
+    assert again.returncode == 0, again.stderr
+    assert f"{len(finished)} kept from before" in again.stdout
+
+
+def test_a_log_a_worker_cannot_see_fails_its_run_clearly(tmp_path: Path) -> None:
+    from pafart_tools.sweep import _replay_run
+
+    row = _replay_run(str(tmp_path / "elsewhere.mcap"), str(tmp_path / "b"), "pafartna", {})
+    assert row["status"] == "failed" and "not visible on worker" in row["error"]
