@@ -190,6 +190,16 @@ def _sweep_figures(plt, sweeps: list[pd.DataFrame], colours) -> list[_Figure]:
             fig.suptitle(f"sweep of {parameter}", fontsize=10)
             fig.tight_layout()
             out.append(_Figure("Overview", f"metrics against {parameter}", "series", fig))
+        quality = [m for m in metrics if m not in ("n_categories", "model_bytes")]
+        if quality and "model_bytes" in table:  # the vigilance trade-off: quality against size
+            fig, axes = plt.subplots(1, len(quality), figsize=(3.2 * len(quality), 3.0),
+                                     squeeze=False)
+            draw_sweep(axes[0], table, "model_bytes", quality, colours)
+            for ax in axes[0]:
+                ax.set_xscale("log")
+            fig.suptitle("map quality against map size (each point a run)", fontsize=10)
+            fig.tight_layout()
+            out.append(_Figure("Overview", "map quality against map size", "series", fig))
     return out
 
 

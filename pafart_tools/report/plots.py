@@ -179,7 +179,7 @@ def draw_sweep(axes: Sequence[Axes], table, parameter: str, metrics: Sequence[st
             group = group.sort_values(parameter)
             ax.plot(group[parameter], group[key], "-", marker=markers[logs.index(log) % 8],
                     ms=4, lw=1.2, color=colours.get(model, "C0"), label=f"{model} · {log}")
-        ax.set_xlabel(parameter, fontsize=8)
+        ax.set_xlabel(header(parameter).replace("_", " "), fontsize=8)
         ax.set_ylabel(header(key).replace("_", " "), fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
