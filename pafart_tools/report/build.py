@@ -307,7 +307,7 @@ body { font-family: system-ui, sans-serif; margin: 2em; color: #222; max-width: 
 .scroll { overflow-x: auto; max-width: 100%; border: 1px solid #ddd; }
 table { border-collapse: collapse; font-size: 0.78em; }
 th, td { border: 1px solid #ccc; padding: 0.2em 0.45em; text-align: right; white-space: nowrap; }
-th { white-space: normal; max-width: 8em; overflow-wrap: anywhere; vertical-align: bottom; }
+th { white-space: normal; min-width: 4.5em; max-width: 9em; vertical-align: bottom; }
 th.col_heading.level0 { background: #f0f0f0; text-align: left; max-width: none; }
 td.col0, th.col0 { text-align: left; position: sticky; left: 0; background: #fff; }
 td.best { font-weight: bold; background: #e6f4e6; }
@@ -318,7 +318,19 @@ img.scene { width: 620px; }
 """
 
 
+def _breakable(name: object) -> object:
+    """A header that may wrap after its underscores (a zero-width space), not mid-word."""
+    return name.replace("_", "_\u200b") if isinstance(name, str) else name
+
+
 def _styled_table(text: pd.DataFrame, uuid: str, classes: pd.DataFrame | None = None) -> str:
+    text = text.copy()
+    if classes is not None:
+        classes = classes.copy()
+        classes.columns = classes.columns.map(lambda c: tuple(map(_breakable, c))
+                                              if isinstance(c, tuple) else _breakable(c))
+    text.columns = text.columns.map(lambda c: tuple(map(_breakable, c)) if isinstance(c, tuple)
+                                    else _breakable(c))
     styler = text.style.hide(axis="index").set_uuid(uuid).format(escape="html") \
         .format_index(escape="html", axis=1)
     if classes is not None:
