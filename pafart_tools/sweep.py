@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import itertools
 import json
-import math
 import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -144,7 +143,7 @@ def _same(recorded: Any, given: Any) -> bool:
     if isinstance(recorded, bool) or isinstance(given, bool):
         return str(recorded).lower() == str(given).lower()
     try:
-        return math.isclose(float(recorded), float(given), rel_tol=0, abs_tol=0)
+        return float(recorded) == float(given)
     except (TypeError, ValueError):
         return str(recorded) == str(given)
 
