@@ -230,3 +230,19 @@ def test_a_log_a_worker_cannot_see_fails_its_run_clearly(tmp_path: Path) -> None
 
     row = _replay_run(str(tmp_path / "elsewhere.mcap"), str(tmp_path / "b"), "pafartna", {})
     assert row["status"] == "failed" and "not visible on worker" in row["error"]
+
+
+@pytest.mark.parametrize("damage", ["csv", "json", "columns"])
+def test_a_damaged_sweep_directory_is_one_line_for_the_report(client, smoke_log: Path,
+                                                              tmp_path: Path, damage: str):
+    out = tmp_path / "sw"
+    sweep([smoke_log], ["pafartna"], out, {"max_far_size": ["0.3"]}, client=client)
+    if damage == "csv":
+        (out / "sweep.csv").write_bytes(b'a,"b\n\x00\xff')
+    elif damage == "json":
+        (out / "sweep.json").write_text("[1, 2")
+    else:
+        (out / "sweep.csv").write_text("x,y\n1,2\n")
+    result = CliRunner().invoke(cli, ["report", str(out), "-o", str(tmp_path / "r.html")])
+    assert result.exit_code == 2, result.output
+    assert str(out) in one_error_line(result)

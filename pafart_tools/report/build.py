@@ -163,10 +163,16 @@ def _expand(paths: Sequence[str | Path]) -> tuple[list[Path], list[pd.DataFrame]
     bundles, sweeps = [], []
     for p in map(Path, paths):
         if (p / SWEEP_INFO).is_file() and not (p / "info.json").is_file():
-            table = pd.read_csv(p / SWEEP_TABLE)
-            if not {"status", "bundle", "log", "model"} <= set(table.columns):
+            try:
+                table = pd.read_csv(p / SWEEP_TABLE)
+                swept = json.loads((p / SWEEP_INFO).read_text()).get("swept", [])
+            except (OSError, ValueError, AttributeError, pd.errors.ParserError) as exc:
+                raise BundleError(f"{p}: unreadable sweep ({type(exc).__name__}: "
+                                  f"{str(exc)[:80]})") from None
+            if not {"status", "bundle", "log", "model"} <= set(table.columns) or \
+                    not isinstance(swept, list):
                 raise BundleError(f"{p / SWEEP_TABLE}: not a sweep table")
-            table.attrs["swept"] = json.loads((p / SWEEP_INFO).read_text()).get("swept", [])
+            table.attrs["swept"] = [str(name) for name in swept]
             sweeps.append(table)
             bundles += [p / Path(b).name for b in table.bundle[table.status == "ok"]]
         else:
