@@ -26,6 +26,7 @@ from pafart_tools.compare import compare_bundles
 from pafart_tools.errors import PafartError
 from pafart_tools.logio import open_log
 from pafart_tools.logio.carmen import import_carmen
+from pafart_tools.logio.describe import describe_mcap
 from pafart_tools.record import record
 from pafart_tools.replay import replay
 from pafart_tools.sim.scenario import parse_scenario
@@ -153,8 +154,9 @@ remove = ["a"]
 
 
 class Log(Target):
-    """A short simulated log, mutated, then opened and read to the end (what info and replay
-    do before mapping)."""
+    """A short simulated log, mutated, then described as any MCAP (what info does for a file
+    pafart did not write), opened and read to the end (what info and replay do before
+    mapping)."""
 
     name = "log"
 
@@ -166,6 +168,7 @@ class Log(Target):
     def feed(self, data: bytes) -> None:
         path = self.work / "in.mcap"
         path.write_bytes(data)
+        describe_mcap(path)
         with open_log(path) as log:
             log.time_range_ns()
             log.topics()
