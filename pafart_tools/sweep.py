@@ -19,7 +19,7 @@ from typing import Any
 
 import pandas as pd
 
-from .atomic import remove_stale_partials
+from .atomic import remove_stale_partials, write_text_atomic
 from .bundle import file_sha256, load_bundles
 from .errors import ConfigError, PafartError
 from .logio import open_log
@@ -223,8 +223,8 @@ def sweep(logs: Sequence[str | Path], models: Sequence[str], output: str | Path,
     write_table(table, output / SWEEP_TABLE)
     with contextlib.suppress(ConfigError):  # no pyarrow: the CSV is the table
         write_table(table, output / "sweep.parquet")
-    (output / SWEEP_INFO).write_text(json.dumps({"swept": list(grid or {}),
-                                                 "runs": len(runs)}, indent=1) + "\n")
+    write_text_atomic(output / SWEEP_INFO, json.dumps({"swept": list(grid or {}),
+                                                       "runs": len(runs)}, indent=1) + "\n")
     return table
 
 
