@@ -19,10 +19,12 @@ from numba import njit
 from .errors import ConfigError
 from .types import Pose2D, Scan
 
-__all__ = ["DEFAULT_RESOLUTION", "MAX_CELLS", "FreeSpace", "GridGeometry", "box_cells",
-           "grid_geometry", "map_server_yaml", "occupancy", "pgm"]
+__all__ = ["DEFAULT_RESOLUTION", "MAX_CELLS", "MAX_RESOLUTION", "MIN_RESOLUTION", "FreeSpace",
+           "GridGeometry", "box_cells", "default_geometry", "grid_geometry", "map_server_yaml",
+           "occupancy", "pgm"]
 
 DEFAULT_RESOLUTION = 0.05
+MIN_RESOLUTION, MAX_RESOLUTION = 0.001, 100.0
 MAX_CELLS = 16_000_000  # 16 MB per snapshot: a 200 m × 200 m building at 0.05 m
 OCCUPIED, FREE, UNKNOWN = 100, 0, -1
 
@@ -40,19 +42,37 @@ class GridGeometry:
         return self.height, self.width
 
 
+def _shape(bounds, resolution: float) -> tuple[int, int]:
+    """(width, height) in cells of ``resolution`` metres over ``bounds``."""
+    x0, y0, x1, y1 = (float(v) for v in bounds)
+    return (max(1, math.ceil((x1 - x0) / resolution)),
+            max(1, math.ceil((y1 - y0) / resolution)))
+
+
 def grid_geometry(bounds, resolution: float = DEFAULT_RESOLUTION) -> GridGeometry:
     """The grid over ``bounds`` (x0, y0, x1, y1); a resolution that gives more than
     ``MAX_CELLS`` cells is refused with the finest one allowed."""
     x0, y0, x1, y1 = (float(v) for v in bounds)
-    if not (math.isfinite(resolution) and 0.001 <= resolution <= 100):
-        raise ConfigError(f"grid resolution must lie in [0.001, 100] m, got {resolution}")
-    width = max(1, math.ceil((x1 - x0) / resolution))
-    height = max(1, math.ceil((y1 - y0) / resolution))
+    if not (math.isfinite(resolution) and MIN_RESOLUTION <= resolution <= MAX_RESOLUTION):
+        raise ConfigError(f"grid resolution must lie in [{MIN_RESOLUTION:g}, "
+                          f"{MAX_RESOLUTION:g}] m, got {resolution}")
+    width, height = _shape(bounds, resolution)
     if width * height > MAX_CELLS:
         finest = math.ceil(math.sqrt((x1 - x0) * (y1 - y0) / MAX_CELLS) * 1000) / 1000
         raise ConfigError(f"grid resolution {resolution} m gives {width} × {height} cells over "
                           f"this world; at most {MAX_CELLS:,} (use {finest} m or coarser)")
     return GridGeometry(x0, y0, resolution, width, height)
+
+
+def default_geometry(bounds) -> GridGeometry | None:
+    """``DEFAULT_RESOLUTION`` cells, doubled until the grid has at most ``MAX_CELLS``; None
+    for a world too large even for ``MAX_RESOLUTION`` cells (no grid then)."""
+    resolution = DEFAULT_RESOLUTION
+    while math.prod(_shape(bounds, resolution)) > MAX_CELLS:
+        resolution *= 2
+        if resolution > MAX_RESOLUTION:
+            return None
+    return grid_geometry(bounds, resolution)
 
 
 @njit(cache=True, inline="always")

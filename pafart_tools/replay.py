@@ -35,7 +35,7 @@ from .metric_table import (
 )
 from .metrics import GroundTruth, beam_metrics, map_metrics
 from .models import MapModel, create_model
-from .occupancy import DEFAULT_RESOLUTION, FreeSpace, GridGeometry, grid_geometry
+from .occupancy import FreeSpace, GridGeometry, default_geometry, grid_geometry
 from .perception import PerceptionParams, sensor_pose
 from .planning.evaluate import evaluate_plan
 from .planning.optimal import shortest_path_length
@@ -92,7 +92,8 @@ def replay(
     plan from the start to the goal on the learned map (parti-game in predictive mode) and
     report that plan's length and whether it is collision-free in the true world.
     ``occupancy_resolution``: the cell size (m) of map.mcap's OccupancyGrid on ``/map``; 0
-    writes none; default 0.05 m, coarsened by doubling for a world too large for it.
+    writes none; default 0.05 m, coarsened by doubling for a world too large for it (none for
+    a world too large even for 100 m cells).
     """
     if pose not in ("odom", "truth"):
         raise ConfigError(f"--pose must be odom or truth, got {pose!r}")
@@ -165,14 +166,7 @@ def replay(
 def _occupancy_geometry(bounds, resolution: float | None) -> GridGeometry | None:
     if resolution == 0:
         return None
-    if resolution is not None:
-        return grid_geometry(bounds, resolution)
-    resolution = DEFAULT_RESOLUTION
-    while True:
-        try:
-            return grid_geometry(bounds, resolution)
-        except ConfigError:
-            resolution *= 2
+    return default_geometry(bounds) if resolution is None else grid_geometry(bounds, resolution)
 
 
 def _parameters(model: MapModel, settings: Mapping[str, Any] | None) -> dict[str, Any]:

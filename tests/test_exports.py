@@ -239,3 +239,15 @@ def test_grid_resolution_is_range_checked(smoke_log: Path, tmp_path: Path) -> No
                                       "--grid-resolution", "1e-5"])
     assert result.exit_code == 2 and "grid resolution must lie in" in one_error_line(result)
     assert not (tmp_path / "b").exists()
+
+
+def test_the_default_grid_coarsens_for_large_worlds_and_gives_up_past_100_m_cells() -> None:
+    from pafart_tools.errors import ConfigError
+    from pafart_tools.occupancy import MAX_CELLS, default_geometry
+
+    assert default_geometry((0, 0, 40, 38)).resolution == 0.05
+    big = default_geometry((0, 0, 2000, 500))  # 0.05 m would be 400 M cells
+    assert big.resolution == 0.4 and big.width * big.height <= MAX_CELLS
+    with pytest.raises(ConfigError, match="at most 16,000,000"):  # 0.2 m: 25 M cells
+        grid_geometry((0, 0, 2000, 500), 0.2)
+    assert default_geometry((0, 0, 1e6, 1e6)) is None  # the widest world a log may have
