@@ -37,6 +37,7 @@ __all__ = [
     "BundleBuilder",
     "BundleError",
     "find_log",
+    "json_safe",
     "load_bundles",
     "log_reference",
     "read_bundle",
@@ -95,7 +96,7 @@ class BundleBuilder:
         return self.tmp / name
 
     def write_json(self, name: str, data: dict) -> None:
-        self.file(name).write_text(json.dumps(_clean(data), indent=2, sort_keys=True) + "\n")
+        self.file(name).write_text(json.dumps(json_safe(data), indent=2, sort_keys=True) + "\n")
 
     def write_csv(self, name: str, rows: list[dict[str, Any]], columns: list[str]) -> None:
         with open(self.file(name), "w", newline="") as f:
@@ -178,16 +179,16 @@ def _cell(value: Any) -> Any:
     return "" if value is None else value
 
 
-def _clean(value: Any) -> Any:
-    """JSON without NaN: NaN and inf become null."""
+def json_safe(value: Any) -> Any:
+    """JSON without NaN: NaN and inf become null, numpy scalars Python numbers."""
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if hasattr(value, "item"):  # numpy scalars
-        return _clean(value.item())
+        return json_safe(value.item())
     return value
 
 

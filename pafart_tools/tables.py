@@ -19,6 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 from .atomic import write_text_atomic
+from .bundle import json_safe
 from .errors import ConfigError
 from .metric_table import header, metric, summary_keys
 
@@ -71,14 +72,6 @@ def best_rows(frame: pd.DataFrame, columns: Sequence[str]) -> dict[str, list[int
     return best
 
 
-def _json_scalar(value):
-    if hasattr(value, "item"):  # numpy scalars
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def _cell(value) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return ""
@@ -128,8 +121,8 @@ def table_text(frame: pd.DataFrame, suffix: str, columns: Sequence[str] | None =
     if suffix == ".csv":
         return frame.to_csv(index=False)
     if suffix == ".json":  # not to_json: it rounds to 15 digits, a float needs 17
-        records = frame.astype(object).where(frame.notna(), None).to_dict("records")
-        return json.dumps(records, indent=2, ensure_ascii=False, default=_json_scalar) + "\n"
+        return json.dumps(json_safe(frame.to_dict("records")), indent=2,
+                          ensure_ascii=False) + "\n"
     if suffix == ".parquet":
         buffer = io.BytesIO()
         frame.astype({c: str for c in frame.columns if frame[c].dtype == object}) \
