@@ -16,7 +16,7 @@ mapping name -> default) has unknown names refused here, with its own names list
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, is_dataclass
 from functools import cache
 from importlib.metadata import entry_points
 from typing import Any, NamedTuple, Protocol, runtime_checkable
@@ -27,8 +27,8 @@ from .errors import ConfigError
 from .types import Pose2D, Step
 
 __all__ = ["BUILTIN_MODELS", "ENTRY_POINT_GROUP", "MapEvent", "MapModel", "ModelSpec",
-           "available_models", "create_model", "model_spec", "parameters_markdown",
-           "register_model"]
+           "available_models", "create_model", "model_parameters", "model_spec",
+           "parameters_markdown", "register_model"]
 
 ENTRY_POINT_GROUP = "pafart.models"
 BUILTIN_MODELS = ("pafartna", "fartna", "grid")  # what pafart demo compares
@@ -175,6 +175,18 @@ def create_model(name: str, bounds, settings: Mapping[str, Any] | None = None,
     return model
 
 
+def model_parameters(model: MapModel, settings: Mapping[str, Any] | None = None
+                     ) -> dict[str, Any]:
+    """Every parameter a model runs with, as info.json records it: its own ``params``
+    (dataclass or mapping), else the settings it was given."""
+    params = getattr(model, "params", None)
+    if is_dataclass(params) and not isinstance(params, type):
+        return asdict(params)
+    if isinstance(params, Mapping):
+        return dict(params)
+    return dict(settings or {})
+
+
 def parameters_markdown(names: list[str] | None = None) -> str:
     """docs/parameters.md's tables: each model's parameters, defaults and allowed ranges (a
     factory may declare ``ranges``: name -> the range as its errors state it)."""
@@ -188,4 +200,3 @@ def parameters_markdown(names: list[str] | None = None) -> str:
                 for k, v in (getattr(factory, "parameters", None) or {}).items()]
         out.append("")
     return "\n".join(out)
-

@@ -16,7 +16,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, is_dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +34,7 @@ from .metric_table import (
     RUN_METRICS,
 )
 from .metrics import GroundTruth, beam_metrics, map_metrics
-from .models import MapModel, create_model
+from .models import MapModel, create_model, model_parameters
 from .occupancy import FreeSpace, GridGeometry, default_geometry, grid_geometry
 from .perception import PerceptionParams, sensor_pose
 from .planning.evaluate import evaluate_plan
@@ -142,7 +142,7 @@ def replay(
                 "plan_eval": plan_eval,
                 "occupancy_resolution": None if geometry is None else geometry.resolution,
                 "vigilance": getattr(learner, "vigilance", None),
-                "params": _parameters(learner, settings), "world_bounds": bounds,
+                "params": model_parameters(learner, settings), "world_bounds": bounds,
                 "python": sys.version.split()[0],
             }
             summary = run.summary(wall, (end_ns - start_ns) / 1e9)
@@ -167,16 +167,6 @@ def _occupancy_geometry(bounds, resolution: float | None) -> GridGeometry | None
     if resolution == 0:
         return None
     return default_geometry(bounds) if resolution is None else grid_geometry(bounds, resolution)
-
-
-def _parameters(model: MapModel, settings: Mapping[str, Any] | None) -> dict[str, Any]:
-    """Every parameter the model ran with, for info.json: its own, else what was set."""
-    params = getattr(model, "params", None)
-    if is_dataclass(params) and not isinstance(params, type):
-        return asdict(params)
-    if isinstance(params, Mapping):
-        return dict(params)
-    return dict(settings or {})
 
 
 class _Run:

@@ -20,10 +20,10 @@ from typing import Any
 import pandas as pd
 
 from .atomic import remove_stale_partials, write_text_atomic
-from .bundle import file_sha256, load_bundles
+from .bundle import file_sha256, json_safe, load_bundles
 from .errors import ConfigError, PafartError
 from .logio import open_log
-from .models import create_model, model_spec
+from .models import create_model, model_parameters, model_spec
 from .tables import write_table
 
 __all__ = ["SWEEP_TABLE", "Run", "parse_grid", "plan_sweep", "sweep"]
@@ -38,6 +38,7 @@ class Run:
     model: str
     swept: dict[str, Any] = field(default_factory=dict)  # this run's values of the grid
     settings: dict[str, Any] = field(default_factory=dict)  # every parameter set
+    params: dict[str, Any] = field(default_factory=dict)  # as info.json will record them
 
     @property
     def name(self) -> str:
@@ -100,9 +101,9 @@ def plan_sweep(logs: Sequence[str | Path], models: Sequence[str],
                      or k in known[model]}
             for values in itertools.product(*(grid[k] for k in own)):
                 swept = dict(zip(own, values, strict=True))
-                run = Run(path, model, swept, {**fixed, **swept})
-                create_model(model, bounds[path], run.settings)  # refuse a bad value now
-                runs.append(run)
+                given = {**fixed, **swept}
+                built = create_model(model, bounds[path], given)  # refuse a bad value now
+                runs.append(Run(path, model, swept, given, model_parameters(built, given)))
     names = [r.name for r in runs]
     if len(set(names)) != len(names):
         raise ConfigError("two logs of one name would share bundle names; rename one")
@@ -128,24 +129,15 @@ def _replay_run(log: str, bundle: str, model: str, settings: dict[str, Any]) -> 
 
 
 def _done_before(run: Run, bundle: Path, log_sha: str) -> bool:
-    """--resume: the bundle exists, from the same log (sha256), model and parameters."""
+    """--resume: the bundle exists, from the same log (sha256), model and parameters (every
+    one, as info.json records them: a changed default runs again)."""
     try:
         info = json.loads((bundle / "info.json").read_text())
         (bundle / "summary.json").stat()
     except (OSError, ValueError):
         return False
-    params = info.get("params") or {}
     return (info.get("log_sha256") == log_sha and info.get("model") == run.model
-            and all(_same(params.get(k), v) for k, v in run.settings.items()))
-
-
-def _same(recorded: Any, given: Any) -> bool:
-    if isinstance(recorded, bool) or isinstance(given, bool):
-        return str(recorded).lower() == str(given).lower()
-    try:
-        return float(recorded) == float(given)
-    except (TypeError, ValueError):
-        return str(recorded) == str(given)
+            and info.get("params") == json.loads(json.dumps(json_safe(run.params))))
 
 
 def _client(workers: int | None, scheduler: str | None):
