@@ -236,8 +236,6 @@ def _table(runs: list[Run], outcome: dict[int, dict[str, Any]], output: Path,
     if not ok:
         return plan
     metrics = load_bundles(ok)
-    metrics = metrics.drop(columns=[c for c in metrics.columns if c in plan.columns
-                                    and c != "bundle"] + ["label", "log_sha256"],
-                           errors="ignore")
-    keep = ["bundle", *[c for c in metrics.columns if c not in plan.columns]]
+    keep = ["bundle", *[c for c in metrics.columns
+                        if c not in plan.columns and c not in ("label", "log_sha256")]]
     return plan.merge(metrics[keep], on="bundle", how="left")
