@@ -240,3 +240,16 @@ def test_scene_titles_count_the_models_categories(two_bundles: list[Path], tmp_p
         last = int(list(csv.DictReader(f))[-1]["n_categories"])
     captions = [i["alt"] for i in page.images if i.get("class") == "scene"]
     assert captions and f"{last} categories, drawn as " in captions[-1]
+
+
+def test_figures_are_closed_as_they_are_drawn(two_bundles: list[Path], tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """A 10-trial report has dozens of figures: never more than one open (matplotlib warns
+    past its limit, and the warnings filter here makes that an error)."""
+    import matplotlib
+
+    from pafart_tools.report import build_report
+
+    monkeypatch.setitem(matplotlib.rcParams, "figure.max_open_warning", 1)
+    result = build_report(two_bundles, tmp_path / "r.html")
+    assert len(result.figures) == 2 * 2 + 2  # two trials per bundle, the two overviews

@@ -9,10 +9,11 @@ from __future__ import annotations
 import base64
 import html
 import io
+import itertools
 import json
 import math
 import shutil
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,7 +80,7 @@ def _scene_caption(bundle: Bundle, scene: TrialScene) -> str:
             f"{_map_size(bundle, scene)} at trial end")
 
 
-def _overview_series(plt, bundles: Sequence[Bundle], colours) -> list[_Figure]:
+def _overview_series(plt, bundles: Sequence[Bundle], colours) -> Iterator[_Figure]:
     """Every bundle's metric curves: a column per log, a row per metric panel."""
     from .plots import draw_timeseries, timeseries_panels
 
@@ -87,7 +88,6 @@ def _overview_series(plt, bundles: Sequence[Bundle], colours) -> list[_Figure]:
     for b in bundles:
         by_log.setdefault(str(b.info.get("log_name", b.path.name)), []).append(b)
     logs = list(by_log)
-    out = []
     for first in range(0, len(logs), _LOGS_PER_OVERVIEW):
         chunk = logs[first:first + _LOGS_PER_OVERVIEW]
         panels = timeseries_panels([b for log in chunk for b in by_log[log]])
@@ -100,12 +100,11 @@ def _overview_series(plt, bundles: Sequence[Bundle], colours) -> list[_Figure]:
             axes[0, j].set_title(log, fontsize=9)
         fig.suptitle("map quality over log time (one colour per model)", fontsize=10)
         fig.tight_layout()
-        out.append(_Figure("Overview", f"metrics over time: {', '.join(chunk)}", "series", fig))
-    return out
+        yield _Figure("Overview", f"metrics over time: {', '.join(chunk)}", "series", fig)
 
 
 def _overview_maps(plt, bundles: Sequence[Bundle], scenes: dict[Path, list[TrialScene]]
-                   ) -> list[_Figure]:
+                   ) -> Iterator[_Figure]:
     """Each bundle's final map, a row per log, a column per model."""
     from .plots import draw_scene, scene_size
 
@@ -114,7 +113,7 @@ def _overview_maps(plt, bundles: Sequence[Bundle], scenes: dict[Path, list[Trial
         if scenes[b.path]:
             by_log.setdefault(str(b.info.get("log_name", b.path.name)), []).append(b)
     if not by_log:
-        return []
+        return
     cols = max(len(g) for g in by_log.values())
     width, height = scene_size(next(iter(by_log.values()))[0].info.get("world_bounds")
                                or [0, 0, 1, 1], 3.2)
@@ -133,14 +132,13 @@ def _overview_maps(plt, bundles: Sequence[Bundle], scenes: dict[Path, list[Trial
                        legend=False)
     fig.suptitle("final maps (red: map boxes; grey: obstacles; black: path)", fontsize=10)
     fig.tight_layout()
-    return [_Figure("Overview", "final maps side by side", "series", fig)]
+    yield _Figure("Overview", "final maps side by side", "series", fig)
 
 
 def _scene_figures(plt, bundles: Sequence[Bundle], scenes, progress, done: int, total: int
-                   ) -> list[_Figure]:
+                   ) -> Iterator[_Figure]:
     from .plots import draw_scene, scene_size
 
-    out = []
     for b in bundles:
         bounds = b.info.get("world_bounds") or [0, 0, 1, 1]
         for scene in scenes[b.path]:
@@ -148,11 +146,10 @@ def _scene_figures(plt, bundles: Sequence[Bundle], scenes, progress, done: int, 
             caption = _scene_caption(b, scene)
             draw_scene(ax, scene, bounds, float(b.info.get("gap", 0.0)), caption)
             fig.tight_layout()
-            out.append(_Figure(str(b.info.get("log_name", b.path.name)), caption, "scene", fig))
+            yield _Figure(str(b.info.get("log_name", b.path.name)), caption, "scene", fig)
             done += 1
             if progress is not None:
                 progress(done, total)
-    return out
 
 
 def _expand(paths: Sequence[str | Path]) -> tuple[list[Path], list[pd.DataFrame]]:
@@ -180,11 +177,10 @@ def _expand(paths: Sequence[str | Path]) -> tuple[list[Path], list[pd.DataFrame]
     return bundles, sweeps
 
 
-def _sweep_figures(plt, sweeps: list[pd.DataFrame], colours) -> list[_Figure]:
+def _sweep_figures(plt, sweeps: list[pd.DataFrame], colours) -> Iterator[_Figure]:
     """Each swept parameter: every metric against it, one line per log and model."""
     from .plots import SWEEP_METRICS, draw_sweep
 
-    out = []
     for table in sweeps:
         metrics = [m for m in SWEEP_METRICS if m in table and table[m].notna().any()]
         for parameter in table.attrs["swept"]:
@@ -195,7 +191,7 @@ def _sweep_figures(plt, sweeps: list[pd.DataFrame], colours) -> list[_Figure]:
             draw_sweep(axes[0], table, parameter, metrics, colours)
             fig.suptitle(f"sweep of {parameter}", fontsize=10)
             fig.tight_layout()
-            out.append(_Figure("Overview", f"metrics against {parameter}", "series", fig))
+            yield _Figure("Overview", f"metrics against {parameter}", "series", fig)
         quality = [m for m in metrics if m not in ("n_categories", "model_bytes")]
         if quality and "model_bytes" in table:  # the vigilance trade-off: quality against size
             fig, axes = plt.subplots(1, len(quality), figsize=(3.2 * len(quality), 3.0),
@@ -205,8 +201,7 @@ def _sweep_figures(plt, sweeps: list[pd.DataFrame], colours) -> list[_Figure]:
                 ax.set_xscale("log")
             fig.suptitle("map quality against map size (each point a run)", fontsize=10)
             fig.tight_layout()
-            out.append(_Figure("Overview", "map quality against map size", "series", fig))
-    return out
+            yield _Figure("Overview", "map quality against map size", "series", fig)
 
 
 def _render(fig, fmt: str, dpi: int) -> bytes:
@@ -268,12 +263,14 @@ def build_report(
         scenes = {b.path: load_scenes(b, logs) for b in bundles}
         total = sum(len(s) for s in scenes.values()) + 2
         colours = model_colours(bundles)
-        figures = _sweep_figures(plt, sweeps, colours)
-        figures += _overview_series(plt, bundles, colours)
-        figures += _overview_maps(plt, bundles, scenes)
+        # drawn, rendered and closed one at a time: a report of many trials never holds more
+        # than one open figure
+        figures = itertools.chain(_sweep_figures(plt, sweeps, colours),
+                                  _overview_series(plt, bundles, colours),
+                                  _overview_maps(plt, bundles, scenes),
+                                  _scene_figures(plt, bundles, scenes, progress, 2, total))
         if progress is not None:
             progress(2, total)
-        figures += _scene_figures(plt, bundles, scenes, progress, 2, total)
         shown = []
         for k, figure in enumerate(figures):
             name = f"figure-{k:03d}.{figure_format}"
@@ -283,6 +280,7 @@ def build_report(
             if figure_format == "pdf":  # a browser does not show PDF in <img>: embed a PNG
                 data = _render(figure.fig, "png", dpi)
             plt.close(figure.fig)
+            figure.fig = None  # the page needs its caption and bytes only
             mime = "image/svg+xml" if figure_format == "svg" else "image/png"
             shown.append((figure, mime, data, f"{figures_dir.name}/{name}"))
         page = _html(summary, trials, shown)
