@@ -63,8 +63,13 @@ class Bundle:
     trials: list[dict[str, Any]]
 
     @property
+    def log_name(self) -> str:
+        """The name of the log it was replayed from (the bundle's own for an old one)."""
+        return str(self.info.get("log_name", self.path.name))
+
+    @property
     def label(self) -> str:
-        return f"{self.info.get('model', '?')}:{self.info.get('log_name', self.path.name)}"
+        return f"{self.info.get('model', '?')}:{self.log_name}"
 
 
 class BundleBuilder:
@@ -307,7 +312,7 @@ def load_bundles(paths: Iterable[str | Path | Bundle], per: str = "run") -> pd.D
         b = item if isinstance(item, Bundle) else read_bundle(item)
         params = b.info.get("params") if isinstance(b.info.get("params"), dict) else {}
         ident = {"bundle": str(b.path), "label": b.label, "model": b.info.get("model"),
-                 "log": b.info.get("log_name", b.path.name),
+                 "log": b.log_name,
                  "log_sha256": b.info.get("log_sha256"), **params}
         rows = {"run": [b.summary], "trial": b.trials, "evaluation": b.timeseries}[per]
         data = pd.DataFrame(rows)

@@ -80,13 +80,19 @@ def _scene_caption(bundle: Bundle, scene: TrialScene) -> str:
             f"{_map_size(bundle, scene)} at trial end")
 
 
+def _by_log(bundles: Sequence[Bundle]) -> dict[str, list[Bundle]]:
+    """The bundles of each log, logs and bundles in the order given."""
+    by_log: dict[str, list[Bundle]] = {}
+    for b in bundles:
+        by_log.setdefault(b.log_name, []).append(b)
+    return by_log
+
+
 def _overview_series(plt, bundles: Sequence[Bundle], colours) -> Iterator[_Figure]:
     """Every bundle's metric curves: a column per log, a row per metric panel."""
     from .plots import draw_timeseries, timeseries_panels
 
-    by_log: dict[str, list[Bundle]] = {}
-    for b in bundles:
-        by_log.setdefault(str(b.info.get("log_name", b.path.name)), []).append(b)
+    by_log = _by_log(bundles)
     logs = list(by_log)
     for first in range(0, len(logs), _LOGS_PER_OVERVIEW):
         chunk = logs[first:first + _LOGS_PER_OVERVIEW]
@@ -108,10 +114,7 @@ def _overview_maps(plt, bundles: Sequence[Bundle], scenes: dict[Path, list[Trial
     """Each bundle's final map, a row per log, a column per model."""
     from .plots import draw_scene, scene_size
 
-    by_log: dict[str, list[Bundle]] = {}
-    for b in bundles:
-        if scenes[b.path]:
-            by_log.setdefault(str(b.info.get("log_name", b.path.name)), []).append(b)
+    by_log = _by_log([b for b in bundles if scenes[b.path]])
     if not by_log:
         return
     cols = max(len(g) for g in by_log.values())
@@ -146,7 +149,7 @@ def _scene_figures(plt, bundles: Sequence[Bundle], scenes, progress, done: int, 
             caption = _scene_caption(b, scene)
             draw_scene(ax, scene, bounds, float(b.info.get("gap", 0.0)), caption)
             fig.tight_layout()
-            yield _Figure(str(b.info.get("log_name", b.path.name)), caption, "scene", fig)
+            yield _Figure(b.log_name, caption, "scene", fig)
             done += 1
             if progress is not None:
                 progress(done, total)
