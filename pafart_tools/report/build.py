@@ -181,30 +181,32 @@ def _expand(paths: Sequence[str | Path]) -> tuple[list[Path], list[pd.DataFrame]
 
 
 def _sweep_figures(plt, sweeps: list[pd.DataFrame], colours) -> Iterator[_Figure]:
-    """Each swept parameter: every metric against it, one line per log and model."""
+    """Each swept parameter: every metric against it, one line per log and model; then map
+    quality against map size, the vigilance trade-off."""
     from .plots import SWEEP_METRICS, draw_sweep
+
+    def figure(table, x: str, metrics: list[str], title: str, caption: str) -> _Figure:
+        fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics), 3.0),
+                                 squeeze=False)
+        draw_sweep(axes[0], table, x, metrics, colours)
+        if x == "model_bytes":
+            for ax in axes[0]:
+                ax.set_xscale("log")
+        fig.suptitle(title, fontsize=10)
+        fig.tight_layout()
+        return _Figure("Overview", caption, "series", fig)
 
     for table in sweeps:
         metrics = [m for m in SWEEP_METRICS if m in table and table[m].notna().any()]
         for parameter in table.attrs["swept"]:
-            if parameter not in table or not metrics:
-                continue
-            fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics), 3.0),
-                                     squeeze=False)
-            draw_sweep(axes[0], table, parameter, metrics, colours)
-            fig.suptitle(f"sweep of {parameter}", fontsize=10)
-            fig.tight_layout()
-            yield _Figure("Overview", f"metrics against {parameter}", "series", fig)
+            if parameter in table and metrics:
+                yield figure(table, parameter, metrics, f"sweep of {parameter}",
+                             f"metrics against {parameter}")
         quality = [m for m in metrics if m not in ("n_categories", "model_bytes")]
-        if quality and "model_bytes" in table:  # the vigilance trade-off: quality against size
-            fig, axes = plt.subplots(1, len(quality), figsize=(3.2 * len(quality), 3.0),
-                                     squeeze=False)
-            draw_sweep(axes[0], table, "model_bytes", quality, colours)
-            for ax in axes[0]:
-                ax.set_xscale("log")
-            fig.suptitle("map quality against map size (each point a run)", fontsize=10)
-            fig.tight_layout()
-            yield _Figure("Overview", "map quality against map size", "series", fig)
+        if quality and "model_bytes" in table:
+            yield figure(table, "model_bytes", quality,
+                         "map quality against map size (each point a run)",
+                         "map quality against map size")
 
 
 def _render(fig, fmt: str, dpi: int) -> bytes:
