@@ -405,7 +405,6 @@ def triangle_boxes(vertices: np.ndarray) -> np.ndarray:
 # ---- nav_msgs/msg/OccupancyGrid ------------------------------------------------------------
 
 
-
 def encode_occupancy_grid(stamp_ns: int, frame_id: str, resolution: float,
                           origin: tuple[float, float], grid: np.ndarray) -> bytes:
     """A (height, width) int8 grid, row 0 at ``origin`` (its lower-left corner)."""
