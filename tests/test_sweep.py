@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 from click.testing import CliRunner
 from conftest import PAFART, one_error_line
@@ -61,7 +62,7 @@ def test_every_row_equals_a_single_replay(client, smoke_log: Path, tmp_path: Pat
         assert _metrics(summary) == _metrics(alone.summary)
         for key, value in _metrics(alone.summary).items():
             assert row[key] == value or (value != value and row[key] != row[key]), key
-    on_disk = __import__("pandas").read_csv(tmp_path / "sw" / "sweep.csv")
+    on_disk = pd.read_csv(tmp_path / "sw" / "sweep.csv")
     assert list(on_disk.bundle) == list(table.bundle)
     assert json.loads((tmp_path / "sw" / "sweep.json").read_text())["swept"] == ["max_far_size"]
 
@@ -84,7 +85,7 @@ def test_a_failing_run_is_a_row_and_exit_1(smoke_log: Path, tmp_path: Path) -> N
     result = CliRunner().invoke(cli, ["sweep", str(smoke_log), str(empty), "-o",
                                       str(tmp_path / "sw"), "--workers", "2"])
     assert result.exit_code == 1, result.output
-    table = __import__("pandas").read_csv(tmp_path / "sw" / "sweep.csv")
+    table = pd.read_csv(tmp_path / "sw" / "sweep.csv")
     assert list(table.status) == ["ok", "failed"]
     assert "no laser scans" in table.error.iloc[1]
     assert "failed empty-pafartna: " in result.stderr
@@ -145,7 +146,7 @@ def test_the_cluster_path_through_a_scheduler_and_two_workers(smoke_log: Path,
                               "--grid", "max_far_size=0.3,0.6", "--scheduler", address],
                              capture_output=True, text=True, timeout=300, check=False)
         assert out.returncode == 0, out.stderr
-        table = __import__("pandas").read_csv(tmp_path / "sw" / "sweep.csv")
+        table = pd.read_csv(tmp_path / "sw" / "sweep.csv")
         assert list(table.status) == ["ok", "ok"]
         assert "2 runs, 0 failed" in out.stdout
     finally:
