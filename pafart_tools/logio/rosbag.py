@@ -13,7 +13,6 @@ instead (``read_ros1_chunks``); anything else that does not open is one ``LogErr
 from __future__ import annotations
 
 import bz2
-import math
 import struct
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -23,13 +22,20 @@ import numpy as np
 
 from ..errors import ConfigError, LogError
 from ..inputs import regular_file
-from ..types import Pose2D, Scan, Step
+from ..types import Pose2D, Step
 from .contract import Frames
+from .rosmsg import (
+    BASE_FRAMES,
+    Extent,
+    interpolate_pose,
+    odometry_pose,
+    scan_from_message,
+    stamp_ns,
+    tf_poses,
+)
 from .writer import LogWriter
 
 __all__ = ["RosbagSummary", "import_rosbag", "read_ros1_chunks"]
-
-_BASES = ("base_link", "base_footprint")
 
 
 @dataclass
@@ -40,14 +46,6 @@ class RosbagSummary:
     scan_topic: str = ""
     topics: dict[str, str] = field(default_factory=dict)
     messages: int = 0  # in the bag, as its index says (0 when read without the index)
-
-
-def _yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def _stamp(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
 # ---- ROS 1 fallback --------------------------------------------------------------------------
@@ -189,16 +187,6 @@ def _messages(path: Path, summary: RosbagSummary):
         raise LogError(f"{path}: damaged ROS 1 bag ({type(exc).__name__}: {exc})") from None
 
 
-def _interp(t: np.ndarray, p: np.ndarray, at: int) -> Pose2D:
-    k = int(np.clip(np.searchsorted(t, at), 1, len(t) - 1)) if len(t) > 1 else 0
-    if len(t) == 1:
-        return Pose2D(*p[0])
-    a = float(np.clip((at - t[k - 1]) / max(t[k] - t[k - 1], 1), 0.0, 1.0))
-    (x0, y0, h0), (x1, y1, h1) = p[k - 1], p[k]
-    dh = math.atan2(math.sin(h1 - h0), math.cos(h1 - h0))
-    return Pose2D(x0 + a * (x1 - x0), y0 + a * (y1 - y0), h0 + a * dh)
-
-
 def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None = None,
                   odom_topic: str | None = None, static_pose: Pose2D | None = None,
                   margin: float = 1.0, progress: Callable[[float], None] | None = None
@@ -225,23 +213,18 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
             if scan_topic is None and summary.scan_topic and topic != summary.scan_topic:
                 continue
             summary.scan_topic = topic
-            scans.append((_stamp(msg.header) or stamp, msg))
+            scans.append((stamp_ns(msg.header) or stamp, msg))
         elif kind == "nav_msgs/msg/Odometry" and (odom_topic is None or topic == odom_topic):
-            p = msg.pose.pose
-            odom.setdefault(topic, []).append((_stamp(msg.header) or stamp, p.position.x,
-                                               p.position.y, _yaw(p.orientation)))
+            odom.setdefault(topic, []).append((stamp_ns(msg.header) or stamp,
+                                               *odometry_pose(msg)))
             odom_frames.setdefault(topic, (msg.header.frame_id.lstrip("/") or "odom",
                                            msg.child_frame_id.lstrip("/") or "base_link"))
         elif kind == "tf2_msgs/msg/TFMessage":
-            for t in msg.transforms:
-                parent = t.header.frame_id.lstrip("/")
-                child = t.child_frame_id.lstrip("/")
-                tr = t.transform
-                pose = Pose2D(tr.translation.x, tr.translation.y, _yaw(tr.rotation))
-                if parent == "odom" and child in _BASES:
-                    tf.append((_stamp(t.header) or stamp, *pose))
+            for parent, child, t, pose in tf_poses(msg):
+                if parent == "odom" and child in BASE_FRAMES:
+                    tf.append((t or stamp, *pose))
                     tf_frames = tf_frames or (parent, child)
-                elif parent in _BASES:
+                elif parent in BASE_FRAMES:
                     mount[child] = pose
     if not scans:
         topics = ", ".join(f"{t} ({k})" for t, k in summary.topics.items()) or "none"
@@ -272,31 +255,16 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
     times = np.array([r[0] for r in rows], dtype=np.int64)
     poses = np.array([r[1:] for r in rows], dtype=np.float64)
     placed = []
-    lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
+    extent = Extent()
     for stamp, msg in scans:
-        robot = _interp(times, poses, stamp)
-        ranges = np.asarray(msg.ranges, dtype=np.float64)
-        ranges = np.where(np.isnan(ranges) | (ranges > msg.range_max), np.inf, ranges)
-        intensities = np.asarray(msg.intensities, dtype=np.float64)
-        scan = Scan(stamp, ranges, float(msg.angle_min), float(msg.angle_increment),
-                    float(msg.range_min), float(msg.range_max), frame,
-                    intensities if len(intensities) == len(ranges) else None,
-                    float(msg.scan_time))
-        c, s = math.cos(robot.theta), math.sin(robot.theta)
-        lx = robot.x + c * laser_mount.x - s * laser_mount.y
-        ly = robot.y + s * laser_mount.x + c * laser_mount.y
-        ok = np.isfinite(ranges) & (ranges >= scan.range_min)
-        a = robot.theta + laser_mount.theta + scan.angles_rad[ok]
-        xs = np.concatenate([[lx], lx + ranges[ok] * np.cos(a)])
-        ys = np.concatenate([[ly], ly + ranges[ok] * np.sin(a)])
-        lo[:] = np.minimum(lo, [xs.min(), ys.min()])
-        hi[:] = np.maximum(hi, [xs.max(), ys.max()])
+        robot = interpolate_pose(times, poses, stamp)
+        scan = scan_from_message(msg, stamp)
+        extent.add(scan, robot, laser_mount)
         placed.append((scan, robot))
     placed.sort(key=lambda sr: sr[0].stamp_ns)
     meta = {"source": "rosbag", "source_file": path.name, "reader": summary.reader,
             "pose_source": summary.pose_source, "scan_topic": summary.scan_topic,
-            "world_bounds": [float(lo[0] - margin), float(lo[1] - margin),
-                             float(hi[0] + margin), float(hi[1] + margin)],
+            "world_bounds": extent.bounds(margin),
             "laser": {"mount": list(laser_mount), "frame_id": frame,
                       "max_range": placed[0][0].range_max},
             "frames": {"map": "map", "odom": odom_frame, "base": base_frame, "laser": frame}}
