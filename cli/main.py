@@ -36,6 +36,7 @@ def _terminate(signum, frame) -> None:
 _COMMANDS = {
     "record": ("record", "record_command"),
     "import": ("importing", "import_group"),
+    "bridge": ("bridge", "bridge_command"),
     "info": ("info", "info_command"),
     "replay": ("replay", "replay_command"),
     "report": ("report", "report_command"),
@@ -90,6 +91,7 @@ def cli() -> None:
     \b
     record   scenario.toml -> log.mcap   (built-in simulator)
     import   CARMEN log or ROS bag -> log.mcap
+    bridge   a running robot (foxglove_bridge) -> log.mcap
     info     describe a log
     replay   log.mcap -> results bundle (map learning + metrics)
     report   bundle(s) -> HTML + PNG report

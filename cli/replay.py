@@ -49,17 +49,38 @@ def format_value(value: float) -> str:
               help="Cell size (m) of the OccupancyGrid that map.mcap carries on /map (nav2, "
                    "RViz, Foxglove, `pafart export map`); 0 writes none. Default 0.05, "
                    "coarsened for a world too large for it.")
+@click.option("--serve", is_flag=True,
+              help="Show the replay in Foxglove while it runs: scan, FARs, grid, path and "
+                   "metrics on a Foxglove WebSocket server (docs/live.md).")
+@click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="With --serve: the server's port on localhost (0: any free one).")
+@click.option("--rate", type=float, default=1.0, show_default=True,
+              help="With --serve: pace at this many times the log's own time (0: as fast as "
+                   "possible).")
 def replay_command(log: Path, output: Path, model: str, settings: tuple[str, ...], pose: str,
-                   every: float, plan_eval: bool, grid_resolution: float | None) -> None:
+                   every: float, plan_eval: bool, grid_resolution: float | None, serve: bool,
+                   port: int, rate: float) -> None:
     """Replay LOG through a map learner and write a results bundle.
 
     The bundle holds info.json, summary.json (one number per metric), timeseries.csv,
-    trials.csv and map.mcap.
+    trials.csv and map.mcap. With --serve, Foxglove on ws://localhost:PORT watches the map
+    learn and forget; the bundle is the same.
     """
-    with fraction_bar(f"replaying {log.name} ({model})") as progress:
-        result = replay(log, output, model=model, settings=split_settings(settings), pose=pose,
-                        every=every, progress=progress, plan_eval=plan_eval,
-                        occupancy_resolution=grid_resolution)
+    live = None
+    if serve:
+        from pafart_tools.live.serve import LiveView
+
+        live = LiveView(port=port, rate=rate)
+        click.echo(f"pafart replay: serving on {live.url} at {rate:g}× the log's time: open "
+                   "it in Foxglove (Open connection, Foxglove WebSocket)", err=True)
+    try:
+        with fraction_bar(f"replaying {log.name} ({model})") as progress:
+            result = replay(log, output, model=model, settings=split_settings(settings),
+                            pose=pose, every=every, progress=progress, plan_eval=plan_eval,
+                            occupancy_resolution=grid_resolution, live=live)
+    finally:
+        if live is not None:
+            live.close()
     click.echo(f"Wrote {result.path}")
     width = max(len(k) for k in _SHOWN)
     for key in _SHOWN:

@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,6 +26,7 @@ from . import __version__
 from .bundle import BUNDLE_FORMAT, BundleBuilder, log_reference
 from .errors import ConfigError, LogError
 from .logio import open_log
+from .logio.contract import Frames
 from .mapfile import MapWriter
 from .metric_table import (
     EVALUATION_METRICS,
@@ -40,6 +41,9 @@ from .perception import PerceptionParams, sensor_pose
 from .planning.evaluate import evaluate_plan
 from .planning.optimal import shortest_path_length
 from .types import Event, Pose2D, Step, WorldUpdate
+
+if TYPE_CHECKING:
+    from .live.serve import LiveView
 
 __all__ = ["TIMESERIES_COLUMNS", "TRIAL_COLUMNS", "ReplayResult", "replay"]
 
@@ -81,6 +85,7 @@ def replay(
     progress: Callable[[float], None] | None = None,
     plan_eval: bool = False,
     occupancy_resolution: float | None = None,
+    live: LiveView | None = None,
 ) -> ReplayResult:
     """Replay ``log_path`` with ``model`` and write the results bundle ``output``.
 
@@ -94,6 +99,8 @@ def replay(
     ``occupancy_resolution``: the cell size (m) of map.mcap's OccupancyGrid on ``/map``; 0
     writes none; default 0.05 m, coarsened by doubling for a world too large for it (none for
     a world too large even for 100 m cells).
+    ``live``: a ``pafart_tools.live.serve.LiveView`` that shows the replay in Foxglove as it
+    runs, paced at its rate; the bundle is the same without.
     """
     if pose not in ("odom", "truth"):
         raise ConfigError(f"--pose must be odom or truth, got {pose!r}")
@@ -122,7 +129,11 @@ def replay(
             recorder = MapWriter(builder.file("map.mcap"))
             run = _Run(model, learner, GroundTruth(tuple(bounds), tol), gap, pose, every,
                        recorder, log_path, mount, plan_eval,
-                       None if geometry is None else FreeSpace(geometry))
+                       None if geometry is None else FreeSpace(geometry), live)
+            if live is not None:
+                names = meta.get("frames") or {}
+                live.begin(Frames(*(names.get(k, d) for k, d in zip(
+                    Frames._fields, Frames(), strict=True))), mount)
             wall = time.perf_counter()
             span = max(end_ns - start_ns, 1)
             for record in log.records():
@@ -174,7 +185,8 @@ class _Run:
 
     def __init__(self, model_name: str, learner: MapModel, truth: GroundTruth, gap: float,
                  pose: str, every: float, recorder: MapWriter, log_path: Path, laser_mount: Pose2D,
-                 plan_eval: bool = False, free_space: FreeSpace | None = None) -> None:
+                 plan_eval: bool = False, free_space: FreeSpace | None = None,
+                 live: LiveView | None = None) -> None:
         self.model_name = model_name
         self.learner, self.truth, self.gap, self.pose = learner, truth, gap, pose
         self.laser_mount = laser_mount
@@ -199,6 +211,7 @@ class _Run:
         self._trial_task: tuple | None = None
         self._unpredicted: list[dict[str, Any]] = []  # rows waiting for the next scan
         self.free_space = free_space
+        self.live = live
 
     def feed(self, record: Step | WorldUpdate | Event) -> None:
         if isinstance(record, WorldUpdate):
@@ -269,6 +282,8 @@ class _Run:
             self.free_space.observe(step.laser, sensor_pose(robot, self.laser_mount))
         if step.truth is not None:
             self.truth.observe(step.laser, sensor_pose(step.truth, self.laser_mount))
+        if self.live is not None:
+            self.live.scan(step, robot)
         if self.next_eval is None:
             self.next_eval = step.stamp_ns + self.every_ns
         elif step.stamp_ns >= self.next_eval:
@@ -296,8 +311,11 @@ class _Run:
             row.update(dict.fromkeys(GROUND_TRUTH_METRICS, float("nan")))
         row.update(dict.fromkeys(PREDICTION_METRICS, float("nan")))
         self._unpredicted.append(row)
-        self.recorder.snapshot(stamp_ns, rects, None if self.free_space is None else
-                               (self.free_space.geometry, self.free_space.grid(rects)))
+        occupancy = None if self.free_space is None else (self.free_space.geometry,
+                                                          self.free_space.grid(rects))
+        self.recorder.snapshot(stamp_ns, rects, occupancy)
+        if self.live is not None:
+            self.live.snapshot(stamp_ns, rects, occupancy, row)
         self.rows.append(row)
         return row
 

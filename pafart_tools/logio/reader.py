@@ -75,8 +75,10 @@ class LogReader:
         try:
             self._reader = make_reader(self._file)
             self._summary = self._reader.get_summary()
-            raw = next((m.metadata for m in self._reader.iter_metadata()
-                        if m.name == c.METADATA_NAME), None)
+            raw = None  # records merge in file order: a live recording adds its bounds later
+            for m in self._reader.iter_metadata():
+                if m.name == c.METADATA_NAME:
+                    raw = {**(raw or {}), **m.metadata}
         except Exception as exc:  # mcap raises many kinds on damaged input
             self.close()
             with open(self.path, "rb") as f:

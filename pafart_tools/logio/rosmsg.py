@@ -55,6 +55,8 @@ def interpolate_pose(t: np.ndarray, p: np.ndarray, at: int) -> Pose2D:
         return Pose2D(*p[0])
     k = int(np.clip(np.searchsorted(t, at), 1, len(t) - 1))
     a = float(np.clip((at - t[k - 1]) / max(t[k] - t[k - 1], 1), 0.0, 1.0))
+    if a in (0.0, 1.0):  # at a sample (or beyond the ends): that pose, bit for bit
+        return Pose2D(*p[k - 1 if a == 0.0 else k])
     (x0, y0, h0), (x1, y1, h1) = p[k - 1], p[k]
     dh = math.atan2(math.sin(h1 - h0), math.cos(h1 - h0))
     return Pose2D(x0 + a * (x1 - x0), y0 + a * (y1 - y0), h0 + a * dh)

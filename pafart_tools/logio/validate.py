@@ -26,7 +26,7 @@ def _fail(path: Path, where: str, problem: str) -> LogError:
 
 def check_metadata(meta: dict[str, Any], path: Path) -> dict[str, Any]:
     """The metadata record, its acted-on keys checked (``world_bounds``, ``robot_radius``,
-    ``laser``, ``ir``, ``trials``); other keys pass as they are."""
+    ``laser``, ``ir``, ``frames``, ``trials``); other keys pass as they are."""
     where = "metadata"
     bounds = meta.get("world_bounds")
     if bounds is not None:
@@ -52,6 +52,10 @@ def check_metadata(meta: dict[str, Any], path: Path) -> dict[str, Any]:
             raise _fail(path, f"{where} {sensor}.mount", "must be 3 finite numbers (x, y, yaw)")
         if "max_range" in spec and not (finite_number(spec["max_range"]) and spec["max_range"] > 0):
             raise _fail(path, f"{where} {sensor}.max_range", "must be a positive number")
+    frames = meta.get("frames")
+    if frames is not None and not (isinstance(frames, dict) and all(
+            isinstance(v, str) and v for v in frames.values())):
+        raise _fail(path, f"{where} frames", "must map map, odom, base and laser to frame names")
     trials = meta.get("trials")
     if trials is not None and not (isinstance(trials, list)
                                    and all(isinstance(t, dict) for t in trials)):

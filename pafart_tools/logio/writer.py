@@ -4,7 +4,9 @@ Chunks are LZ4-compressed: about 25 % larger than zstd on our logs and faster bo
 (CARMEN import 22k against 19k scans/s here).
 
 The file is written under a temporary name beside the target and renamed only when ``close``
-succeeds; an exception inside the ``with`` block leaves nothing behind.
+succeeds; an exception inside the ``with`` block leaves nothing behind. A live recording names
+its own partial (``recording=``): a kill leaves it, complete up to the last ``flush``, for
+``pafart recover``.
 """
 
 from __future__ import annotations
@@ -35,13 +37,18 @@ class LogWriter:
 
     Replaces an existing file (atomically) unless ``overwrite=False``; metadata values are
     JSON-encoded into the ``pafart`` metadata record next to ``format_version`` (no record with
-    ``metadata=None``, for a copy that brings its own).
+    ``metadata=None``, for a copy that brings its own; ``update_metadata`` adds a later record
+    whose keys win).
+
+    ``recording``: write there instead of a hidden temporary file, and never remove it on an
+    error; it must not exist yet (an earlier recording that was killed is never replaced).
     """
 
     def __init__(self, path: str | Path, metadata: dict[str, Any] | None, *, overwrite: bool = True,
                  laser_mount: Pose2D = _NO_OFFSET, frames: c.Frames = c.Frames(),  # noqa: B008
-                 compression: str = "lz4") -> None:
+                 compression: str = "lz4", recording: str | Path | None = None) -> None:
         self.path = Path(path)
+        self._recording = None if recording is None else Path(recording)
         self.frames = frames
         self._metadata = metadata
         self._overwrite = overwrite
@@ -67,6 +74,10 @@ class LogWriter:
         try:
             if is_special(self.path):  # /dev/null, a FIFO: written through, never replaced
                 self._file, self._tmp = _Unseekable(open(self.path, "wb")), None  # noqa: SIM115
+            elif self._recording is not None:
+                self._tmp = self._recording
+                self._file = os.fdopen(os.open(self._tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL,
+                                               0o666), "wb")
             else:
                 fd, self._tmp = temp_file(self.path)
                 self._file = os.fdopen(fd, "wb")
@@ -81,10 +92,7 @@ class LogWriter:
                 self._compression.upper()])
             self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")
             if self._metadata is not None:  # None: the caller copies a log's own record
-                meta = {"format_version": str(c.FORMAT_VERSION), "tool_version": __version__}
-                meta.update({k: v if isinstance(v, str) else json.dumps(v)
-                             for k, v in self._metadata.items()})
-                self._writer.add_metadata(c.METADATA_NAME, meta)
+                self.update_metadata(self._metadata)
         except BaseException:
             self.abort()
             raise
@@ -108,13 +116,24 @@ class LogWriter:
         self._writer = None
 
     def abort(self) -> None:
-        """Drop the partial file."""
+        """Drop the partial file (a recording's is kept, for ``pafart recover``)."""
         if self._file is not None and not self._file.closed:
             with contextlib.suppress(OSError):  # a disk that failed a write may fail the flush
                 self._file.close()
-        if self._tmp is not None and self._tmp.exists():
+        if self._tmp is not None and self._tmp.exists() and self._tmp != self._recording:
             self._tmp.unlink()
         self._writer = None
+
+    def flush(self) -> None:
+        """Close the chunk in progress and hand everything to the system: a process killed
+        after this loses nothing written before it."""
+        self.mcap_writer.flush()
+
+    def update_metadata(self, metadata: dict[str, Any]) -> None:
+        """Another ``pafart`` metadata record; a reader merges them in file order."""
+        meta = {"format_version": str(c.FORMAT_VERSION), "tool_version": __version__}
+        meta.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in metadata.items()})
+        self.mcap_writer.add_metadata(c.METADATA_NAME, meta)
 
     def __enter__(self) -> LogWriter:
         return self.open()
