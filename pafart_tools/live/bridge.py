@@ -113,11 +113,13 @@ def bridge(url: str, output: str | Path, *, scan_topic: str | None = None,
     ws = _connect(url, connect_timeout)
     try:
         summary.subprotocol = ws.subprotocol
-        say(f"connected to {url} ({ws.subprotocol})")
         channels = _advertised(ws, url, connect_timeout, stop)
         session = _Session(url, output, recording, summary, channels, scan_topic, odom_topic,
-                           margin, say)
+                           margin)
         ws.send(subscribe(session.subscriptions))
+        say(f"connected to {url} ({ws.subprotocol})")
+        for line in session.choices:
+            say(line)
         say(f"recording into {recording} (if this is killed: `pafart recover {recording} -o "
             f"{output}`)")
         session.run(ws, duration, stop, progress, flush_every)
@@ -185,7 +187,7 @@ def _text(message: str, url: str):
 
 
 def _listing(channels: dict[int, Channel]) -> str:
-    return ", ".join(f"{c.topic} ({c.schema_name})" for c in channels.values()) or "none"
+    return ", ".join(sorted(f"{c.topic} ({c.schema_name})" for c in channels.values())) or "none"
 
 
 def _choose(url: str, channels: dict[int, Channel], types: tuple[str, ...], topic: str | None,
@@ -200,7 +202,8 @@ def _choose(url: str, channels: dict[int, Channel], types: tuple[str, ...], topi
     found = [c for c in channels.values() if c.type in types]
     if len(found) > 1:
         raise ConfigError(f"{url}: several {types[0]} channels "
-                          f"({', '.join(c.topic for c in found)}); choose one with {option}")
+                          f"({', '.join(sorted(c.topic for c in found))}); choose one with "
+                          f"{option}")
     return found[0] if found else None
 
 
@@ -209,7 +212,7 @@ class _Session:
 
     def __init__(self, url: str, output: Path, recording: Path, summary: BridgeSummary,
                  channels: dict[int, Channel], scan_topic: str | None, odom_topic: str | None,
-                 margin: float, say: Callable[[str], None]) -> None:
+                 margin: float) -> None:
         self.url, self.output, self.recording = url, output, recording
         self.summary, self.margin = summary, margin
         scan = _choose(url, channels, (LASER_SCAN,), scan_topic, "--scan-topic")
@@ -225,9 +228,10 @@ class _Session:
                            f"channels: {_listing(channels)}")
         summary.scan_topic = scan.topic
         summary.pose_source = f"odometry {odom.topic}" if odom else "tf odom→base_link"
-        say(f"scans: {scan.topic} ({scan.schema_name}, {scan.encoding})")
-        say(f"poses: {summary.pose_source}" + ("" if tf_static else "; no /tf_static: the "
-                                               "laser is taken at base_link"))
+        self.choices = [f"scans: {scan.topic} ({scan.schema_name}, {scan.encoding})",
+                        f"poses: {summary.pose_source}" + (
+                            "" if tf_static else "; no /tf_static: the laser is taken at "
+                            "base_link")]
         self.channel_ids = {c.id: c.topic for c in (scan, odom or tf, tf_static) if c}
         chosen = [(c, handle) for c, handle in (
             (scan, self._scan), (odom, self._odometry) if odom else (tf, self._tf),

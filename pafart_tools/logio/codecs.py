@@ -383,7 +383,8 @@ def encode_cube_markers(stamp_ns: int, frame_id: str, ns: str, rects: np.ndarray
               "x": (rects[:, 0] + rects[:, 2]) / 2, "y": (rects[:, 1] + rects[:, 3]) / 2,
               "sx": rects[:, 2] - rects[:, 0], "sy": rects[:, 3] - rects[:, 1]}
     for name, values in fields.items():
-        raw = values.astype(values.dtype.newbyteorder("<")).view(np.uint8).reshape(len(rects), -1)
+        raw = values.astype(values.dtype.newbyteorder("<")).view(np.uint8).reshape(
+            len(rects), values.dtype.itemsize)
         body[:, at[name] - start:at[name] - start + raw.shape[1]] = raw
     return _HEADER + bytes(w.buf[:start]) + body.tobytes()
 
