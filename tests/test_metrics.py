@@ -33,6 +33,19 @@ def test_points_near_boxes_equals_all_pairs() -> None:
         assert np.array_equal(expected[:200], brute)
 
 
+def test_point_box_distances_is_the_nearest_box_on_grid_coordinates() -> None:
+    """On a 0.5 m lattice many distances are exact (0, 0.5, 1.0, ...): the nearest box still
+    wins over one found first at any such distance (an early exit must be at 0 only)."""
+    lattice = np.arange(-2, 6.5, 0.5)
+    points = np.array([(x, y) for x in lattice for y in lattice])
+    boxes = np.array([[1.0, 0.0, 2.0, 1.0], [0.5, 0.0, 0.6, 1.0], [3.0, 3.0, 3.5, 4.0],
+                      [-1.0, 4.0, 0.0, 4.5]])
+    naive = np.array([min(math.hypot(max(b[0] - x, 0, x - b[2]), max(b[1] - y, 0, y - b[3]))
+                          for b in boxes) for x, y in points])
+    assert np.array_equal(point_box_distances(points, boxes), naive)
+    assert (point_box_distances(points, boxes[:0]) == np.inf).all()
+
+
 @pytest.mark.parametrize("aperture_deg", [360.0, 180.0, 30.0, -180.0])
 def test_beam_kernel_equals_its_definition(aperture_deg: float) -> None:
     """Each box tests only its angular window of beams: the same answers as every beam
