@@ -310,6 +310,22 @@ def test_cube_markers_decode_with_rosbags_box_for_box(boxes, frame, ns, stamp) -
         assert math.isclose(marker.color.a, 0.4, rel_tol=1e-6)
 
 
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 2**40), *[st.floats(-1e6, 1e6)] * 2,
+                          st.floats(-3.14, 3.14)), max_size=12), _name, st.integers(0, 2**40))
+def test_paths_decode_with_rosbags_pose_for_pose(poses, frame, stamp) -> None:
+    stamps = [p[0] for p in poses]
+    data = codecs.encode_path(stamp, frame, stamps, [p[1:] for p in poses])
+    path = codecs.typestore().deserialize_cdr(data, "nav_msgs/msg/Path")
+    assert path.header.frame_id == frame and len(path.poses) == len(poses)
+    for got, (t, x, y, theta) in zip(path.poses, poses, strict=True):
+        assert got.header.frame_id == frame
+        assert got.header.stamp.sec * 10**9 + got.header.stamp.nanosec == t
+        assert (got.pose.position.x, got.pose.position.y) == (x, y)
+        q = got.pose.orientation
+        assert math.isclose(2 * math.atan2(q.z, q.w), theta, abs_tol=1e-12)
+
+
 # ---- the writer's recording mode ---------------------------------------------------------------
 
 

@@ -107,7 +107,10 @@ class LiveView:
             self._grid.log(codecs.encode_occupancy_grid(stamp_ns, f.map, g.resolution,
                                                         (g.x0, g.y0), grid), log_time=stamp_ns)
         if self._path.has_sinks():
-            self._path.log(_path(stamp_ns, f.map, self._poses), log_time=stamp_ns)
+            stamps = [t for t, _ in self._poses]
+            self._path.log(codecs.encode_path(stamp_ns, f.map, stamps, [p for _, p in
+                                                                        self._poses]),
+                           log_time=stamp_ns)
         if self._metrics.has_sinks():
             body = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                     for k, v in row.items()}
@@ -122,20 +125,3 @@ class LiveView:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-
-def _path(stamp_ns: int, frame: str, poses: list[tuple[int, Pose2D]]) -> bytes:
-    T = codecs.typestore().types
-
-    def header(t: int):
-        sec, nsec = divmod(t, 1_000_000_000)
-        return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
-            sec=sec, nanosec=nsec), frame_id=frame)
-
-    stamped = [T["geometry_msgs/msg/PoseStamped"](header=header(t), pose=T[
-        "geometry_msgs/msg/Pose"](
-        position=T["geometry_msgs/msg/Point"](x=float(p.x), y=float(p.y), z=0.0),
-        orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(p.theta / 2),
-                                                      w=math.cos(p.theta / 2))))
-        for t, p in poses]
-    return codecs.serialize(T["nav_msgs/msg/Path"](header=header(stamp_ns), poses=stamped),
-                            "nav_msgs/msg/Path")

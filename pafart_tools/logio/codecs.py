@@ -34,6 +34,7 @@ __all__ = [
     "encode_occupancy_grid",
     "encode_odometry",
     "encode_odometry_many",
+    "encode_path",
     "encode_pose_stamped",
     "encode_tf",
     "encode_triangle_marker",
@@ -198,6 +199,42 @@ def encode_tf(stamp_ns: int, transforms: list[tuple[str, str, Pose2D]]) -> bytes
         pad = _pad8(off)
         off += len(pad) + 56
         parts += (head, name, pad, _POSE.pack(pose.x, pose.y, 0.0, *_quat(pose.theta)))
+    return b"".join(parts)
+
+
+# ---- nav_msgs/msg/Path ----------------------------------------------------------------------
+
+
+def encode_path(stamp_ns: int, frame_id: str, stamps_ns: np.ndarray, poses: np.ndarray
+                ) -> bytes:
+    """A Path of planar poses (n, 3: x, y, theta) at ``stamps_ns``, all in ``frame_id``.
+
+    After the first, every PoseStamped starts 8-aligned and so has one layout: they are
+    written as one numpy structured array (a path of thousands of poses in well under a ms).
+    """
+    stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
+    poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+    head = _header(stamp_ns, frame_id)
+    parts = [_HEADER, head, struct.pack("<I", len(poses))]
+    if not len(poses):
+        return b"".join(parts)
+    name = _string(frame_id, 0)
+    h = _STAMP.size + len(name)
+    sec, nsec = np.divmod(stamps_ns, 1_000_000_000)
+    values = np.zeros((len(poses), 7))
+    values[:, 0], values[:, 1] = poses[:, 0], poses[:, 1]
+    values[:, 5], values[:, 6] = np.sin(poses[:, 2] / 2), np.cos(poses[:, 2] / 2)
+    first_pad = _pad8(len(head) + 4 + h)
+    parts += (_STAMP.pack(int(sec[0]), int(nsec[0])), name, first_pad,
+              values[0].astype("<f8").tobytes())
+    pad = -h % 8
+    layout = np.dtype({"names": ["sec", "nsec", "name", "pose"],
+                       "formats": ["<i4", "<u4", f"V{len(name)}", ("<f8", 7)],
+                       "offsets": [0, 4, 8, h + pad], "itemsize": h + pad + 56})
+    rest = np.zeros(len(poses) - 1, dtype=layout)
+    rest["sec"], rest["nsec"], rest["pose"] = sec[1:], nsec[1:], values[1:]
+    rest["name"] = np.frombuffer(name, dtype=f"V{len(name)}")[0]
+    parts.append(rest.tobytes())
     return b"".join(parts)
 
 
