@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from importlib import import_module
@@ -69,6 +70,8 @@ class _Group(click.Group):
         except click.UsageError as exc:  # one line, as for every other bad input
             command = f"{exc.ctx.command_path}: " if exc.ctx else ""
             _fail(f"error: {command}{exc.format_message()}", 2)
+        except BrokenPipeError:  # `pafart info LOG | head`: the reader has all it wanted
+            _quiet_exit()
         except OSError as exc:  # the system refused: disk full, permissions, a vanished file
             where = f"{exc.filename}: " if exc.filename else ""
             _fail(f"error: {where}{exc.strerror or exc}", 2)
@@ -76,6 +79,14 @@ class _Group(click.Group):
             _fail("interrupted; nothing half-written was left", 130)
         except Terminated:
             _fail("terminated (SIGTERM); nothing half-written was left", 143)
+
+
+def _quiet_exit() -> None:
+    """Exit as a program killed by SIGPIPE would (141), without a word: nothing left to say
+    can reach the reader, and Python's own flush at exit would fail again."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    sys.exit(141)
 
 
 def _fail(message: str, status: int) -> None:

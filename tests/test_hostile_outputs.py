@@ -155,3 +155,13 @@ def test_exchange_swaps_two_directories(tmp_path: Path) -> None:
     if not exchange(a, b):
         pytest.skip("renameat2(RENAME_EXCHANGE) is not available here")
     assert (a / "x").read_text() == "b" and (b / "x").read_text() == "a"
+
+
+def test_a_reader_that_stops_early_gets_no_error(smoke_log: Path) -> None:
+    """`pafart info LOG | head -1`: a closed pipe on stdout ends the command quietly, as
+    SIGPIPE ends a C tool (141), not with an error line or a traceback."""
+    process = subprocess.Popen([*PAFART, "info", str(smoke_log)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    process.stdout.close()  # before the command has started writing
+    stderr = process.stderr.read()
+    assert process.wait(timeout=60) == 141 and not error_lines(stderr), stderr
