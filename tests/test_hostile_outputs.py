@@ -163,5 +163,6 @@ def test_a_reader_that_stops_early_gets_no_error(smoke_log: Path) -> None:
     process = subprocess.Popen([*PAFART, "info", str(smoke_log)], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     process.stdout.close()  # before the command has started writing
-    stderr = process.stderr.read()
+    with process.stderr:
+        stderr = process.stderr.read()
     assert process.wait(timeout=60) == 141 and not error_lines(stderr), stderr
