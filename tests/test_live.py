@@ -45,13 +45,14 @@ _TIMING = {"us_per_point", "us_per_scan", "replay_seconds", "realtime_factor", "
 
 
 @contextmanager
-def robot_playing(log: Path, ros: int = 2, rate: float = 1.0) -> Iterator[Server]:
+def robot_playing(log: Path, ros: int = 2, rate: float = 1.0, poses: str = "odom"
+                  ) -> Iterator[Server]:
     """A robot on a free port playing ``log`` at ``rate`` until the block ends."""
     with open_log(log) as reader:
         mount = Pose2D(*reader.metadata["laser"]["mount"])
     done = threading.Event()
     with Server(port=0) as server:
-        robot = Robot(server, ros=ros, mount=mount)
+        robot = Robot(server, ros=ros, mount=mount, poses=poses)
         player = threading.Thread(target=play_log, args=(log, robot, rate, done.is_set))
         player.start()
         try:
@@ -129,6 +130,21 @@ def test_a_recording_grows_its_bounds_as_the_robot_explores(smoke_log: Path,
             assert (xs >= x0).all() and (xs <= x1).all() and (ys >= y0).all() \
                 and (ys <= y1).all()
     assert summary.scans > 30
+
+
+@pytest.mark.parametrize("ros", [2, 1])
+def test_without_odometry_the_poses_come_from_tf(smoke_log: Path, tmp_path: Path,
+                                                 ros: int) -> None:
+    out = tmp_path / "live.mcap"
+    said: list[str] = []
+    with robot_playing(smoke_log, ros, rate=5.0, poses="tf") as server:
+        summary = bridge(server.url, out, duration=2.0, announce=said.append)
+    assert summary.pose_source == "tf odom→base_link" and "poses: tf odom→base_link" in said
+    source = _steps(smoke_log)
+    recorded = _steps(out)
+    assert len(recorded) >= 20
+    for stamp, step in recorded.items():
+        assert step.odom[:2] == source[stamp].odom[:2]
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])

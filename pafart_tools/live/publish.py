@@ -29,15 +29,19 @@ _TF = "tf2_msgs/msg/TFMessage"
 
 
 class Robot:
-    """``/scan``, ``/odom`` and ``/tf_static`` channels on ``server``; ``ros`` 1 or 2."""
+    """``/scan``, ``/odom`` and ``/tf_static`` channels on ``server``; ``ros`` 1 or 2. With
+    ``poses="tf"``, the poses go on ``/tf`` (``odom → base``) and there is no ``/odom``."""
 
     def __init__(self, server: Server, ros: int = 2, frames: Frames = Frames(),  # noqa: B008
-                 mount: Pose2D = Pose2D(0.0, 0.0, 0.0)) -> None:  # noqa: B008
+                 mount: Pose2D = Pose2D(0.0, 0.0, 0.0), poses: str = "odom") -> None:  # noqa: B008
         if ros not in (1, 2):
             raise ConfigError(f"ros must be 1 or 2, got {ros}")
-        self.ros, self.frames, self.mount = ros, frames, mount
+        if poses not in ("odom", "tf"):
+            raise ConfigError(f"poses must be odom or tf, got {poses!r}")
+        self.ros, self.frames, self.mount, self.poses = ros, frames, mount, poses
         self.scans = server.channel("/scan", LASER_SCAN, ros)
-        self.odometry = server.channel("/odom", ODOMETRY, ros)
+        self.odometry = server.channel("/odom" if poses == "odom" else "/tf",
+                                       ODOMETRY if poses == "odom" else _TF, ros)
         self.tf_static = server.channel("/tf_static", _TF, ros, latched=self._send_mount)
         self.published = 0
 
@@ -58,9 +62,14 @@ class Robot:
                            else _ros1_scan(scan), log_time=t)
             self.published += 1
         if step.odom is not None:
-            self.odometry.log(codecs.encode_odometry(t, step.odom, f.odom, f.base)
-                              if self.ros == 2 else _ros1_odometry(t, step.odom, f),
-                              log_time=t)
+            if self.poses == "tf":
+                data = (codecs.encode_tf(t, [(f.odom, f.base, step.odom)]) if self.ros == 2
+                        else _ros1_tf(f.odom, f.base, step.odom, t))
+            elif self.ros == 2:
+                data = codecs.encode_odometry(t, step.odom, f.odom, f.base)
+            else:
+                data = _ros1_odometry(t, step.odom, f)
+            self.odometry.log(data, log_time=t)
             self.published += 1
 
 
@@ -133,12 +142,12 @@ def _ros1_odometry(stamp_ns: int, pose: Pose2D, frames: Frames) -> bytes:
     return bytes(store.serialize_ros1(message, ODOMETRY))
 
 
-def _ros1_tf(parent: str, child: str, pose: Pose2D) -> bytes:
+def _ros1_tf(parent: str, child: str, pose: Pose2D, stamp_ns: int = 0) -> bytes:
     store = _ros1_store()
     T = store.types
     p = _pose(T, pose)
     transform = T["geometry_msgs/msg/TransformStamped"](
-        header=_header(T, 0, parent), child_frame_id=child,
+        header=_header(T, stamp_ns, parent), child_frame_id=child,
         transform=T["geometry_msgs/msg/Transform"](
             translation=T["geometry_msgs/msg/Vector3"](x=p.position.x, y=p.position.y, z=0.0),
             rotation=p.orientation))
