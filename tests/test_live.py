@@ -212,6 +212,7 @@ def test_no_server_at_the_address(tmp_path: Path) -> None:
         port = server.port  # free once the server stops
     assert "no server there" in _refused(f"ws://127.0.0.1:{port}", "-o", str(tmp_path / "a"))
     assert "not a WebSocket address" in _refused("http://x", "-o", str(tmp_path / "a"))
+    assert "no directory" in _refused(f"ws://127.0.0.1:{port}", "-o", str(tmp_path / "b" / "a"))
     assert not list(tmp_path.iterdir())
 
 

@@ -104,6 +104,8 @@ def bridge(url: str, output: str | Path, *, scan_topic: str | None = None,
     output = Path(output)
     if output.is_dir():
         raise LogError(f"{output}: is a directory; give a file name for the log")
+    if not output.parent.is_dir():
+        raise LogError(f"{output}: no directory {output.parent} to write it in")
     recording = recording_path(output)
     if recording.exists() or recording.is_symlink():
         raise LogError(f"{recording}: exists (a recording that was cut off?); recover it with "
