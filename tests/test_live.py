@@ -260,9 +260,11 @@ def test_channels_the_bridge_cannot_use(tmp_path: Path) -> None:
 
 # ---- the protocol and the codecs, on hostile bytes ---------------------------------------------
 
-_json = st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(),
-                     lambda inner: st.lists(inner) | st.dictionaries(st.text(), inner),
-                     max_leaves=8)
+_scalar = st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8)
+_json = _scalar | st.lists(_scalar, max_size=4) | st.dictionaries(
+    st.text(max_size=8), _scalar | st.lists(_scalar, max_size=3), max_size=4) | st.lists(
+    st.dictionaries(st.sampled_from(["id", "topic", "encoding", "schemaName", "schema",
+                                     "schemaEncoding"]), _scalar), max_size=3)
 
 
 @settings(max_examples=150, deadline=None)
