@@ -33,6 +33,19 @@ def test_points_near_boxes_equals_all_pairs() -> None:
         assert np.array_equal(expected[:200], brute)
 
 
+def test_points_near_boxes_at_the_edges_of_its_input() -> None:
+    """One point, one box, no points, no boxes: the index's early exits are for empty input
+    only."""
+    box = np.array([[0.0, 0.0, 1.0, 1.0]])
+    near = np.array([[0.5, 0.5]])
+    assert points_near_boxes(near, box, 0.05).tolist() == [True]
+    assert points_near_boxes(np.array([[0.5, 0.5], [3.0, 3.0]]), box, 0.05).tolist() == \
+        [True, False]
+    assert points_near_boxes(near, np.vstack([box, box + 5]), 0.05).tolist() == [True]
+    assert points_near_boxes(np.zeros((0, 2)), box, 0.05).tolist() == []
+    assert points_near_boxes(near, box[:0], 0.05).tolist() == [False]
+
+
 def test_point_box_distances_is_the_nearest_box_on_grid_coordinates() -> None:
     """On a 0.5 m lattice many distances are exact (0, 0.5, 1.0, ...): the nearest box still
     wins over one found first at any such distance (an early exit must be at 0 only)."""
