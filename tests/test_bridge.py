@@ -160,7 +160,7 @@ def test_simulator_mcap_round_trips_through_the_ros_import(smoke_log: Path, tmp_
 
 @pytest.mark.parametrize("kind", ["carmen", "rosbag"])
 @pytest.mark.parametrize("content", [b"", b"this is not a log at all\n",
-                                     gzip.compress(b"\x00\xff garbage \x01" * 50)])
+                                     gzip.compress(b"\x00\xff garbage \x01" * 50, mtime=0)])
 def test_bad_input_one_line_exit_2(tmp_path: Path, kind: str, content: bytes) -> None:
     bad = tmp_path / ("bad.bag" if kind == "rosbag" else "bad.clf")
     bad.write_bytes(content)
