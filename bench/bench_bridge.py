@@ -53,9 +53,6 @@ with Server(port=0) as server:
 
 
 def bench_bridge(rate: float, beams: int, seconds: float, out: Path) -> dict:
-    import rosbags.typesys  # noqa: F401 - imported before the CPU clock starts
-    import websockets.sync.client  # noqa: F401
-
     from pafart_tools.live.bridge import bridge
 
     publisher = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(rate), str(beams),
@@ -83,33 +80,41 @@ def bench_bridge(rate: float, beams: int, seconds: float, out: Path) -> dict:
             "us_cpu_per_scan": busy / max(summary.scans, 1) * 1e6}
 
 
-def bench_serve(log: Path, work: Path) -> list[dict]:
-    from pafart_tools.live.serve import LiveView
+def bench_serve(log: Path, work: Path, repeat: int = 3) -> list[dict]:
+    """Best of ``repeat`` for each case, in µs per scan."""
     from pafart_tools.replay import replay
 
     replay(log, work / "warm")  # imports, numba
     rows = []
     for case in ("without --serve", "--serve, no client", "--serve, a client on every topic"):
-        live = None if case.startswith("without") else LiveView(port=0, rate=0)
-        watcher = None
-        if case.endswith("topic"):  # Foxglove's part, in a process of its own
-            watcher = subprocess.Popen([sys.executable, "-c", WATCHER, live.url],
-                                       stdout=subprocess.PIPE, text=True)
-            watcher.stdout.readline()
-            time.sleep(0.5)
-        start = time.perf_counter()
-        result = replay(log, work / "b", live=live)
-        wall = time.perf_counter() - start
-        if live is not None:
-            live.close()
-        if watcher is not None:
-            watcher.wait(timeout=30)
-        rows.append({"case": case, "scans": result.summary["scans"],
-                     "us_per_scan": wall / result.summary["scans"] * 1e6})
+        rows.append(min((_serve_once(log, work, case) for _ in range(repeat)),
+                        key=lambda row: row["us_per_scan"]))
     base = rows[0]["us_per_scan"]
     for row in rows:
         row["added_us_per_scan"] = row["us_per_scan"] - base
     return rows
+
+
+def _serve_once(log: Path, work: Path, case: str) -> dict:
+    from pafart_tools.live.serve import LiveView
+    from pafart_tools.replay import replay
+
+    live = None if case.startswith("without") else LiveView(port=0, rate=0)
+    watcher = None
+    if case.endswith("topic"):  # Foxglove's part, in a process of its own
+        watcher = subprocess.Popen([sys.executable, "-c", WATCHER, live.url],
+                                   stdout=subprocess.PIPE, text=True)
+        watcher.stdout.readline()
+        time.sleep(0.5)
+    start = time.perf_counter()
+    result = replay(log, work / "b", live=live)
+    wall = time.perf_counter() - start
+    if live is not None:
+        live.close()
+    if watcher is not None:
+        watcher.wait(timeout=30)
+    return {"case": case, "scans": result.summary["scans"],
+            "us_per_scan": wall / result.summary["scans"] * 1e6}
 
 
 WATCHER = """
@@ -145,6 +150,7 @@ def main() -> None:
           f"{platform.python_version()}, numpy {np.__version__}")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
+        bench_bridge(10, args.beams, 1.0, work / "live.mcap")  # imports and first use: 0.5 s
         rows = [bench_bridge(r, args.beams, args.seconds, work / "live.mcap")
                 for r in args.rates]
         print("\npafart bridge (a foxglove-sdk robot in another process):")
