@@ -75,9 +75,17 @@ def _wait_for(path: Path, process: subprocess.Popen, limit: float = 60) -> None:
         time.sleep(0.05)
 
 
-def _bridge(url: str, out: Path, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([*PAFART, "bridge", url, "-o", str(out), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+@contextmanager
+def bridge_recording(log: Path, out: Path, seconds: float
+                     ) -> Iterator[tuple[Server, subprocess.Popen]]:
+    """`pafart bridge` in its own process, recording a robot playing ``log`` into ``out``,
+    ``seconds`` after its recording file appeared."""
+    with robot_playing(log) as server:
+        process = subprocess.Popen([*PAFART, "bridge", server.url, "-o", str(out)],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _wait_for(recording_path(out), process)
+        time.sleep(seconds)
+        yield server, process
 
 
 # ---- recording a robot ------------------------------------------------------------------------
@@ -151,10 +159,7 @@ def test_without_odometry_the_poses_come_from_tf(smoke_log: Path, tmp_path: Path
 def test_a_signal_ends_the_recording_with_a_whole_log(smoke_log: Path, tmp_path: Path,
                                                       signum: int) -> None:
     out = tmp_path / "live.mcap"
-    with robot_playing(smoke_log) as server:
-        process = _bridge(server.url, out)
-        _wait_for(recording_path(out), process)
-        time.sleep(1.0)
+    with bridge_recording(smoke_log, out, 1.0) as (_, process):
         process.send_signal(signum)
         stdout, stderr = process.communicate(timeout=60)
     assert process.returncode == 0, stderr
@@ -166,10 +171,7 @@ def test_a_signal_ends_the_recording_with_a_whole_log(smoke_log: Path, tmp_path:
 def test_a_killed_bridge_leaves_a_recording_that_recover_restores(smoke_log: Path,
                                                                  tmp_path: Path) -> None:
     out = tmp_path / "live.mcap"
-    with robot_playing(smoke_log) as server:
-        process = _bridge(server.url, out)
-        _wait_for(recording_path(out), process)
-        time.sleep(2.5)  # at least one flush after the first scans
+    with bridge_recording(smoke_log, out, 2.5) as (_, process):  # two flushes at least
         process.kill()
         process.communicate(timeout=30)
     assert recording_path(out).exists() and not out.exists()
@@ -185,10 +187,7 @@ def test_a_killed_bridge_leaves_a_recording_that_recover_restores(smoke_log: Pat
 def test_a_lost_connection_keeps_what_came_before_and_says_so(smoke_log: Path,
                                                               tmp_path: Path) -> None:
     out = tmp_path / "live.mcap"
-    with robot_playing(smoke_log) as server:
-        process = _bridge(server.url, out)
-        _wait_for(recording_path(out), process)
-        time.sleep(1.0)
+    with bridge_recording(smoke_log, out, 1.0) as (server, process):
         server.close()
         _, stderr = process.communicate(timeout=60)
     assert process.returncode == 2, stderr

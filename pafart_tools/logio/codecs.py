@@ -326,6 +326,21 @@ class _Cdr:
 TRIANGLE_LIST, LINE_LIST = 11, 5
 
 
+def _marker_tail(w: _Cdr, stamp_ns: int, frame_id: str, text: str) -> None:
+    """A Marker's fields after its points, all empty but ``text``."""
+    w.pack("I", 0)  # colors
+    w.string("")  # texture_resource
+    w.header(stamp_ns, frame_id)  # texture (sensor_msgs/CompressedImage)
+    w.string("")
+    w.pack("I", 0)
+    w.pack("I", 0)  # uv_coordinates
+    w.string(text)
+    w.string("")  # mesh_resource
+    w.string("")  # mesh_file.filename
+    w.pack("I", 0)  # mesh_file.data
+    w.pack("B", 0, align=1)  # mesh_use_embedded_materials
+
+
 def encode_triangle_marker(stamp_ns: int, frame_id: str, ns: str, marker_id: int,
                            triangles: np.ndarray, rgba: tuple[float, float, float, float],
                            text: str = "", marker_type: int = TRIANGLE_LIST) -> bytes:
@@ -349,17 +364,7 @@ def encode_triangle_marker(stamp_ns: int, frame_id: str, ns: str, marker_id: int
     if len(pts):
         w.align(8)
         w.buf += pts.tobytes()
-    w.pack("I", 0)  # colors
-    w.string("")  # texture_resource
-    w.header(stamp_ns, frame_id)  # texture (sensor_msgs/CompressedImage)
-    w.string("")
-    w.pack("I", 0)
-    w.pack("I", 0)  # uv_coordinates
-    w.string(text)
-    w.string("")  # mesh_resource
-    w.string("")  # mesh_file.filename
-    w.pack("I", 0)  # mesh_file.data
-    w.pack("B", 0, align=1)  # mesh_use_embedded_materials
+    _marker_tail(w, stamp_ns, frame_id, text)
     return _HEADER + bytes(w.buf)
 
 
@@ -385,17 +390,7 @@ def _marker(w: _Cdr, stamp_ns: int, frame_id: str, ns: str, action: int,
     w.pack("iI", 0, 0)  # lifetime: forever
     w.pack("B", 0, align=1)  # frame_locked
     w.pack("I", 0)  # points
-    w.pack("I", 0)  # colors
-    w.string("")  # texture_resource
-    w.header(stamp_ns, frame_id)  # texture (sensor_msgs/CompressedImage)
-    w.string("")
-    w.pack("I", 0)
-    w.pack("I", 0)  # uv_coordinates
-    w.string("")  # text
-    w.string("")  # mesh_resource
-    w.string("")  # mesh_file.filename
-    w.pack("I", 0)  # mesh_file.data
-    w.pack("B", 0, align=1)  # mesh_use_embedded_materials
+    _marker_tail(w, stamp_ns, frame_id, "")
     return at
 
 
