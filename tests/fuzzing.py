@@ -1,6 +1,7 @@
 """A seeded mutation fuzzer for the parsers that read outside input: CARMEN text, scenario
-TOML, log MCAP and bundles. Shared by ``tests/test_fuzz.py`` (a few hundred cases each, in CI)
-and ``bench/fuzz.py`` (as many as a time budget allows, with a table).
+TOML, log MCAP, bundles and what a live robot's server sends. Shared by ``tests/test_fuzz.py``
+(a few hundred cases each, in CI) and ``bench/fuzz.py`` (as many as a time budget allows, with
+a table).
 
 Each case mutates a valid seed input (bit flips, inserted, deleted and duplicated spans, numbers
 swapped for hostile ones, truncation) and feeds it to the parser. The outcome is ``clean`` (it
@@ -93,6 +94,9 @@ class Target:
 
     def feed(self, data: bytes) -> None:
         raise NotImplementedError
+
+    def close(self) -> None:
+        """Release what the cases shared (open files)."""
 
 
 class Carmen(Target):
@@ -204,8 +208,65 @@ class BundleFiles(Target):
         compare_bundles(self.original, bad)
 
 
+class Live(Target):
+    """What a Foxglove WebSocket server sends the bridge: its channel list (JSON, with the
+    schemas the messages are decoded by) and Message Data frames of CDR LaserScan, Odometry
+    and TF. A mutated list is parsed and the bridge's choices made from it (topics, pose
+    source, one decoder per schema); a mutated frame is parsed and handled (decoded, checked,
+    queued, placed and written to a log) by a session made from the valid list."""
+
+    name = "live"
+
+    def seeds(self) -> list[bytes]:
+        import struct
+
+        from pafart_tools.logio import codecs
+        from pafart_tools.types import Pose2D, Scan
+
+        types = {"/scan": "sensor_msgs/msg/LaserScan", "/odom": "nav_msgs/msg/Odometry",
+                 "/tf_static": "tf2_msgs/msg/TFMessage"}
+        advertise = json.dumps({"op": "advertise", "channels": [
+            {"id": k, "topic": topic, "encoding": "cdr", "schemaName": name,
+             "schemaEncoding": "ros2msg", "schema": codecs.msgdef(name)}
+            for k, (topic, name) in enumerate(types.items(), start=7)]}).encode()
+        self.session = self._session(advertise)
+        scan = Scan(10**9, np.linspace(0.1, 4.0, 90), -1.5, 0.03, 0.05, 4.0, "laser")
+        payloads = [codecs.encode_laser_scan(scan), codecs.encode_odometry(
+            10**9, Pose2D(1.0, 2.0, 0.5)), codecs.encode_tf(0, [("base_link", "laser",
+                                                                  Pose2D(0.1, 0.0, 0.0))])]
+        frames = [struct.pack("<BIQ", 1, k, 10**9) + p for k, p in enumerate(payloads, 1)]
+        return [advertise, *frames]
+
+    def _session(self, advertise: bytes):
+        from pafart_tools.live.bridge import BridgeSummary, _Session
+        from pafart_tools.live.protocol import parse_text
+
+        op, channels = parse_text(advertise)
+        if op != "advertise":
+            return None
+        out = self.work / "live.mcap"
+        return _Session("ws://fuzz", out, out.with_suffix(".recording"),
+                        BridgeSummary("ws://fuzz", out), {c.id: c for c in channels},
+                        None, None, 1.0)
+
+    def feed(self, data: bytes) -> None:
+        from pafart_tools.live.protocol import parse_binary
+
+        if data[:1] == b"{":
+            self._session(data)
+            return
+        frame = parse_binary(data)
+        if frame is not None:
+            self.session.handle(frame[0], frame[1], bytes(frame[2]))
+            self.session.drain(final=True)  # placed and written to the log
+
+    def close(self) -> None:
+        if self.session.writer is not None:
+            self.session.writer.abort()
+
+
 TARGETS: dict[str, Callable[[Path], Target]] = {
-    t.name: t for t in (Carmen, Scenario, Log, BundleFiles)}
+    t.name: t for t in (Carmen, Scenario, Log, BundleFiles, Live)}
 
 
 def run(name: str, cases: int | None = None, seconds: float | None = None, seed: int = 0,
@@ -233,4 +294,5 @@ def run(name: str, cases: int | None = None, seconds: float | None = None, seed:
             if time.monotonic() - started > hang_s:
                 outcome.hangs += 1
             outcome.cases += 1
+        target.close()
     return outcome

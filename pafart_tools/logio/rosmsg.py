@@ -26,8 +26,9 @@ def stamp_ns(header) -> int:
 def scan_from_message(msg, stamp: int) -> Scan:
     """Ranges beyond ``range_max`` and NaN become ``inf`` (no return); readings below
     ``range_min`` are kept (the map learner treats them as unreliable, never as free)."""
-    ranges = np.asarray(msg.ranges, dtype=np.float64)
-    ranges = np.where(np.isnan(ranges) | (ranges > msg.range_max), np.inf, ranges)
+    with np.errstate(invalid="ignore"):  # signalling NaNs from a damaged message
+        ranges = np.asarray(msg.ranges, dtype=np.float64)
+        ranges = np.where(np.isnan(ranges) | (ranges > msg.range_max), np.inf, ranges)
     intensities = np.asarray(msg.intensities, dtype=np.float64)
     return Scan(stamp, ranges, float(msg.angle_min), float(msg.angle_increment),
                 float(msg.range_min), float(msg.range_max),
