@@ -46,6 +46,27 @@ def _assert_bounds(net: PAFARTNA) -> None:
     assert np.all(rect[:, 0] <= rect[:, 1])
 
 
+def _assert_index(net: PAFARTNA) -> None:
+    """The candidate index as the kernel keeps it: every category filed exactly once, in the
+    cell of its lower corner u (the last cell of an axis closed), on a list linked both ways;
+    empty cells and free slots hold -1. Equal results alone cannot show a category filed in a
+    neighbouring cell (it is still found), a list that is walked past its end, or a stale slot."""
+    n, gx, gy, w = net._n, net._gx, net._gy, net._w
+    seen: list[int] = []
+    for cell in range(gx * gy):
+        j, before = int(net._head[cell]), -1
+        while j != -1:
+            assert 0 <= j < n and net._prv[j] == before and net._cell[j] == cell
+            cx = min(int(w[j, 0] * gx), gx - 1)
+            cy = min(int(w[j, 1] * gy), gy - 1) if net.dim > 1 else 0
+            assert cell == cx * gy + cy
+            seen.append(j)
+            assert len(seen) <= n
+            before, j = j, int(net._nxt[j])
+    assert sorted(seen) == list(range(n))
+    assert (net._cell[n:] == -1).all()
+
+
 # ---- construction and input checks -----------------------------------------------------------
 
 
@@ -171,6 +192,7 @@ def test_indexed_equals_full_search_with_cd_operations(rho: float, ops: list) ->
         assert _apply(fast, op) == _apply(slow, op)
         _assert_same(fast, slow)
         _assert_bounds(fast)
+        _assert_index(fast)
 
 
 # ---- Theorem 1 and Theorem 2 -------------------------------------------------------------------
