@@ -51,11 +51,15 @@ def _write(path: Path, content: str | bytes) -> None:
     write_text_atomic(path, content)
 
 
+_MAX_AT_S = 1.8e10  # 2^64 ns; a ROS log stamped in Unix time is at ~1.7e9 s
+
+
 def _at_ns(at: float | None) -> int | None:
     if at is None:
         return None
-    if not (math.isfinite(at) and 0 <= at <= 1e9):
-        raise ConfigError(f"--at must be a log time in seconds in [0, 1e9], got {at}")
+    if not (math.isfinite(at) and 0 <= at <= _MAX_AT_S):
+        raise ConfigError(f"--at must be a log time in seconds in [0, {_MAX_AT_S:g}] "
+                          f"(MCAP's 64-bit nanoseconds), got {at}")
     return round(at * 1e9)
 
 

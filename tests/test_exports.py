@@ -167,6 +167,9 @@ def test_boxes_at_a_time_as_csv_and_geojson(bundle: Path, tmp_path: Path) -> Non
                                           str(tmp_path / name), "--at", str(at)])
         assert result.exit_code == 0, result.output
         assert f"t = {stamps[3] / 1e9:.3f} s" in result.stdout
+    later = CliRunner().invoke(cli, ["export", "map", str(bundle), "-o", str(tmp_path / "l.csv"),
+                                     "--at", "1.7e9"])  # Unix time, as a ROS log is stamped
+    assert later.exit_code == 0 and f"t = {stamps[-1] / 1e9:.3f} s" in later.stdout
     expected = snapshots[stamps[3]]
     with open(tmp_path / "boxes.csv") as f:
         rows = list(csv.DictReader(f))
@@ -221,6 +224,7 @@ def test_bad_exports_are_one_line_and_write_nothing(bundle: Path, smoke_log: Pat
     cases = [
         (["map", str(bundle), "-o", str(tmp_path / "m.png")], "a map is written as"),
         (["map", str(bundle), "-o", str(tmp_path / "m.csv"), "--at", "nan"], "--at must be"),
+        (["map", str(bundle), "-o", str(tmp_path / "m.csv"), "--at", "2e10"], "64-bit"),
         (["map", str(no_grid), "-o", str(tmp_path / "m.yaml")], "holds no OccupancyGrid"),
         (["trajectory", str(smoke_log), "-o", str(tmp_path / "t.txt")],
          "a trajectory is written as"),
