@@ -168,6 +168,7 @@ def sweep(logs: Sequence[str | Path], models: Sequence[str], output: str | Path,
     """
     runs = plan_sweep(logs, models, grid, settings)
     output = Path(output).resolve()
+    created = not output.exists()
     try:
         output.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -186,7 +187,12 @@ def sweep(logs: Sequence[str | Path], models: Sequence[str], output: str | Path,
     if todo:
         from dask.distributed import as_completed
 
-        own, cluster = (client, None) if client is not None else _client(workers, scheduler)
+        try:
+            own, cluster = (client, None) if client is not None else _client(workers, scheduler)
+        except BaseException:  # no scheduler there: leave no empty directory behind
+            if created and not any(output.iterdir()):
+                output.rmdir()
+            raise
         futures = {}
         try:
             futures = {own.submit(_replay_run, str(runs[k].log), str(output / runs[k].name),

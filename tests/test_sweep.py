@@ -160,6 +160,7 @@ def test_no_scheduler_at_the_address_is_one_line(smoke_log: Path, tmp_path: Path
     result = CliRunner().invoke(cli, ["sweep", str(smoke_log), "-o", str(tmp_path / "sw"),
                                       "--scheduler", f"tcp://127.0.0.1:{_free_port()}"])
     assert result.exit_code == 2 and "cannot connect" in one_error_line(result)
+    assert not (tmp_path / "sw").exists()  # nothing half-made
 
 
 def test_report_of_a_sweep_draws_each_metric_against_the_swept_parameter(
