@@ -207,11 +207,15 @@ def _refused(*args: str) -> str:
 
 
 def test_no_server_at_the_address(tmp_path: Path) -> None:
-    with Server(port=0) as server:
-        port = server.port  # free once the server stops
+    import socket
+
+    closed = socket.socket()  # bound, never listening: nothing answers, nothing else takes it
+    closed.bind(("127.0.0.1", 0))
+    port = closed.getsockname()[1]
     assert "no server there" in _refused(f"ws://127.0.0.1:{port}", "-o", str(tmp_path / "a"))
     assert "not a WebSocket address" in _refused("http://x", "-o", str(tmp_path / "a"))
     assert "no directory" in _refused(f"ws://127.0.0.1:{port}", "-o", str(tmp_path / "b" / "a"))
+    closed.close()
     assert not list(tmp_path.iterdir())
 
 

@@ -69,7 +69,7 @@ class BridgeSummary:
     messages: int = 0  # message-data frames received on the subscriptions
     malformed: int = 0  # frames or messages that did not decode: skipped
     out_of_order: int = 0  # scans not newer than the last one written: skipped
-    unposed: int = 0  # scans still waiting for a first pose when the recording ended
+    unposed: int = 0  # scans still waiting for their pose when the recording ended: dropped
     seconds: float = 0.0  # of wall time, subscribed
     log_seconds: float = 0.0  # from the first scan written to the last
     lost: str = ""  # why the connection ended early; "" when the bridge ended it
@@ -314,14 +314,16 @@ class _Session:
     # ---- writing ---------------------------------------------------------------------------
 
     def drain(self, final: bool = False) -> None:
-        """Write every scan whose pose is known (all of them when ``final``)."""
+        """Write every scan whose pose is known. ``final``: the recording ends, so the scans
+        after the last pose are dropped (their poses were still on the way: every step kept
+        is whole, as ``recover`` keeps them)."""
         while self.pending:
             scan = self.pending[0]
             waited = time.monotonic() - (self.first_scan_wall or time.monotonic())
             if self.writer is None and self.wait_for_mount and not final and \
                     scan.frame_id not in self.mounts and waited < MOUNT_WAIT_S:
                 return
-            if not self.pose_t:
+            if not self.pose_t or (final and self.pose_t[-1] < scan.stamp_ns):
                 if final:
                     self.summary.unposed += len(self.pending)
                     self.pending.clear()

@@ -42,12 +42,20 @@ class LogWriter:
 
     ``recording``: write there instead of a hidden temporary file, and never remove it on an
     error; it must not exist yet (an earlier recording that was killed is never replaced).
+
+    ``engine``: ``"mcap"`` (the mcap package's writer) or ``"sdk"`` (foxglove-sdk's, in Rust:
+    several times faster per message, for logs written in bulk; its messages' sequence
+    numbers and publish times are its own, and its header names it as the library).
     """
 
     def __init__(self, path: str | Path, metadata: dict[str, Any] | None, *, overwrite: bool = True,
                  laser_mount: Pose2D = _NO_OFFSET, frames: c.Frames = c.Frames(),  # noqa: B008
-                 compression: str = "lz4", recording: str | Path | None = None) -> None:
+                 compression: str = "lz4", recording: str | Path | None = None,
+                 engine: str = "mcap") -> None:
+        if engine not in ("mcap", "sdk"):
+            raise ValueError(f"engine must be mcap or sdk, got {engine!r}")
         self.path = Path(path)
+        self._engine = engine
         self._recording = None if recording is None else Path(recording)
         self.frames = frames
         self._metadata = metadata
@@ -88,8 +96,11 @@ class LogWriter:
             self.abort()
             raise
         try:  # a failure here is before __enter__ returns: __exit__ would not clean up
-            self._writer = Writer(self._file, compression=CompressionType[
-                self._compression.upper()])
+            if self._engine == "sdk" and not isinstance(self._file, _Unseekable):
+                self._writer = _SdkWriter(self._file, self._compression)
+            else:
+                self._writer = Writer(self._file, compression=CompressionType[
+                    self._compression.upper()])
             self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")
             if self._metadata is not None:  # None: the caller copies a log's own record
                 self.update_metadata(self._metadata)
@@ -117,6 +128,8 @@ class LogWriter:
 
     def abort(self) -> None:
         """Drop the partial file (a recording's is kept, for ``pafart recover``)."""
+        if isinstance(self._writer, _SdkWriter):
+            self._writer.abandon()
         if self._file is not None and not self._file.closed:
             with contextlib.suppress(OSError):  # a disk that failed a write may fail the flush
                 self._file.close()
@@ -267,6 +280,105 @@ class LogWriter:
             self.write_world(record)
         else:
             self.write_event(record)
+
+
+class _KeptError:
+    """The file the SDK writes through, keeping the first error the system gave: the SDK
+    itself only logs a failed write and fails at close, without the system's reason."""
+
+    def __init__(self, f) -> None:
+        self._f, self.error = f, None
+
+    def write(self, data) -> int:
+        try:
+            return self._f.write(data)
+        except OSError as exc:
+            self.error = self.error or exc
+            raise
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._f.seek(offset, whence)
+
+    def flush(self) -> None:
+        self._f.flush()
+
+
+class _SdkWriter:
+    """The calls LogWriter makes of ``mcap.writer.Writer``, on foxglove-sdk's MCAP writer.
+
+    Why: ``record`` spent 75 % of its time in mcap's pure-Python ``add_message`` (1.17 of
+    1.57 s for 6,800 scans, five messages each); the SDK's took the same messages at 235k
+    against mcap's 45k per second here (bench/bench_record.py shows the whole effect).
+    """
+
+    def __init__(self, f, compression: str) -> None:
+        import logging
+
+        import foxglove
+        from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+
+        # its failed writes are reported here, by the kept error, not as log lines on stderr
+        logging.getLogger("foxglove").addHandler(logging.NullHandler())
+        self._stream = _KeptError(f)
+        self._context = foxglove.Context()
+        options = MCAPWriteOptions(compression=getattr(MCAPCompression, compression.title()),
+                                   profile="ros2")
+        self._writer = self._call(foxglove.open_mcap, self._stream, context=self._context,
+                                  writer_options=options)
+        self._schemas: dict[int, Any] = {}
+        self._channels: dict[int, Any] = {}
+
+    def _call(self, fn, *args, **kwargs):
+        """``fn`` with the system's own error where the SDK raises its RuntimeError."""
+        try:
+            result = fn(*args, **kwargs)
+        except RuntimeError as exc:
+            self._check()
+            raise OSError(f"the MCAP writer failed: {str(exc)[:120]}") from None
+        self._check()
+        return result
+
+    def _check(self) -> None:
+        if self._stream.error is not None:
+            raise self._stream.error
+
+    def start(self, profile: str, library: str) -> None:
+        """The profile is set at open; the SDK names itself as the library."""
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        from foxglove import Schema
+
+        self._schemas[len(self._schemas) + 1] = Schema(name=name, encoding=encoding, data=data)
+        return len(self._schemas)
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
+                         metadata: dict[str, str] | None = None) -> int:
+        # the context's own constructor: foxglove.Channel would also file the channel in a
+        # process-wide table that is never emptied
+        channel = self._context._create_channel(topic, message_encoding=message_encoding,
+                                                schema=self._schemas.get(schema_id),
+                                                metadata=metadata)
+        self._channels[channel.id()] = channel
+        return channel.id()
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
+        self._channels[channel_id].log(data, log_time, None)
+        if self._stream.error is not None:
+            raise self._stream.error
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        self._call(self._writer.write_metadata, name, data)
+
+    def flush(self) -> None:
+        self._call(self._writer.flush)
+
+    def finish(self) -> None:
+        self._call(self._writer.close)
+
+    def abandon(self) -> None:
+        with contextlib.suppress(Exception):  # the file is dropped: how it ends is moot
+            self._writer.close()
 
 
 class _Unseekable:
