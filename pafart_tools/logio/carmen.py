@@ -505,7 +505,7 @@ def import_carmen(path: str | Path, output: str | Path, max_range: float | None 
             "laser": {"mount": [offset, 0.0, 0.0], "max_range": max_range, "frame_id": "laser"},
             "carmen_params": summary.params}
     written = 0
-    with LogWriter(output, meta, laser_mount=front) as log:
+    with LogWriter(output, meta, laser_mount=front, engine="sdk") as log:
         log.write_static_tf(first_stamp, map_to_odom=True)
         for run in runs(count_skipped=False):
             first = run[0][0]

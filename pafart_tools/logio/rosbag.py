@@ -269,7 +269,8 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
                       "max_range": placed[0][0].range_max},
             "frames": {"map": "map", "odom": odom_frame, "base": base_frame, "laser": frame}}
     frames = Frames("map", odom_frame, base_frame, frame)
-    with LogWriter(output, meta, laser_mount=laser_mount, frames=frames) as log:
+    with LogWriter(output, meta, laser_mount=laser_mount, frames=frames,
+                   engine="sdk") as log:
         log.write_static_tf(placed[0][0].stamp_ns, map_to_odom=True)
         for k, (scan, robot) in enumerate(placed):
             log.write_step(Step(scan.stamp_ns, scan, None, robot, None))
