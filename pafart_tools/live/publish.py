@@ -83,9 +83,9 @@ def play_log(log_path: str | Path, robot: Robot, rate: float = 1.0,
     with open_log(log_path) as log:
         start_wall = first = None
         for record in log.records():
-            if not isinstance(record, Step) or stop():
-                if stop():
-                    break
+            if stop():
+                break
+            if not isinstance(record, Step):
                 continue
             if first is None:
                 first, start_wall = record.stamp_ns, time.monotonic()
