@@ -91,10 +91,12 @@ for module in "${modules[@]}"; do
     # kernel handed garbage segfaults) or breaks their collection (2) would "survive", so the
     # runner turns every failure into 1. A mutant that loops forever is stopped by `timeout`
     # and counts as killed too: mutmut's own timeout kills the shell, not the pytest under it,
-    # which then ran on as an orphan holding mutmut's pipe (the run "hung"). mutmut exits non-zero when mutants survive; the table
-    # below says how many.
+    # which then ran on as an orphan holding mutmut's pipe (the run "hung"). `-o addopts=`:
+    # one process, as the per-mutant times and limits were measured (addopts asks pytest-xdist
+    # for one worker per core; a copy made before it had no xdist). mutmut exits non-zero
+    # when mutants survive; the table below says how many.
     "$venv/bin/mutmut" run --paths-to-mutate "${source[$module]}" --tests-dir tests \
-        --runner "bash -c 'timeout -k 5 ${limit[$module]} $venv/bin/python -m pytest -x -q -p no:cacheprovider ${tests[$module]} || exit 1'" \
+        --runner "bash -c 'timeout -k 5 ${limit[$module]} $venv/bin/python -m pytest -o addopts= -x -q -p no:cacheprovider ${tests[$module]} || exit 1'" \
         --test-time-base 120 --no-progress || true
 done
 summary
