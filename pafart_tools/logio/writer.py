@@ -318,7 +318,9 @@ class _SdkWriter:
         from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
         # its failed writes are reported here, by the kept error, not as log lines on stderr
-        logging.getLogger("foxglove").addHandler(logging.NullHandler())
+        logger = logging.getLogger("foxglove")
+        if not any(isinstance(h, logging.NullHandler) for h in logger.handlers):
+            logger.addHandler(logging.NullHandler())
         self._stream = _KeptError(f)
         self._context = foxglove.Context()
         options = MCAPWriteOptions(compression=getattr(MCAPCompression, compression.title()),
