@@ -30,13 +30,13 @@ import numpy as np
 from ..errors import ConfigError, LogError
 from ..logio.contract import Frames
 from ..logio.rosmsg import (
-    BASE_FRAMES,
     Extent,
     interpolate_pose,
+    odometry_frames,
     odometry_pose,
+    robot_transforms,
     scan_from_message,
     stamp_ns,
-    tf_poses,
 )
 from ..logio.writer import LogWriter
 from ..types import Pose2D, Scan, Step
@@ -279,21 +279,23 @@ class _Session:
         self.pose_xyh.append(tuple(pose))
 
     def _odometry(self, msg, received: int) -> None:
-        self._pose(stamp_ns(msg.header) or received, odometry_pose(msg),
-                   (msg.header.frame_id.lstrip("/") or "odom",
-                    msg.child_frame_id.lstrip("/") or "base_link"))
+        self._pose(stamp_ns(msg.header) or received, odometry_pose(msg), odometry_frames(msg))
 
     def _tf(self, msg, received: int) -> None:
-        for parent, child, stamp, pose in tf_poses(msg):
-            if parent == "odom" and child in BASE_FRAMES:
+        for role, parent, child, stamp, pose in robot_transforms(msg):
+            if role == "pose":
                 self._pose(stamp or received, pose, (parent, child))
-            elif parent in BASE_FRAMES:
-                self.mounts[child] = pose
+            else:
+                self._file_mount(child, pose)
 
     def _mount(self, msg, received: int) -> None:
-        for parent, child, _, pose in tf_poses(msg):
-            if parent in BASE_FRAMES and all(math.isfinite(v) for v in pose):
-                self.mounts[child] = pose
+        for role, _, child, _, pose in robot_transforms(msg):
+            if role == "mount":
+                self._file_mount(child, pose)
+
+    def _file_mount(self, child: str, pose: Pose2D) -> None:
+        if all(math.isfinite(v) for v in pose):
+            self.mounts[child] = pose
 
     def handle(self, subscription: int, received: int, payload: bytes) -> None:
         entry = self._handlers.get(subscription)

@@ -25,13 +25,13 @@ from ..inputs import regular_file
 from ..types import Pose2D, Step
 from .contract import Frames
 from .rosmsg import (
-    BASE_FRAMES,
     Extent,
     interpolate_pose,
+    odometry_frames,
     odometry_pose,
+    robot_transforms,
     scan_from_message,
     stamp_ns,
-    tf_poses,
 )
 from .writer import LogWriter
 
@@ -217,14 +217,13 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
         elif kind == "nav_msgs/msg/Odometry" and (odom_topic is None or topic == odom_topic):
             odom.setdefault(topic, []).append((stamp_ns(msg.header) or stamp,
                                                *odometry_pose(msg)))
-            odom_frames.setdefault(topic, (msg.header.frame_id.lstrip("/") or "odom",
-                                           msg.child_frame_id.lstrip("/") or "base_link"))
+            odom_frames.setdefault(topic, odometry_frames(msg))
         elif kind == "tf2_msgs/msg/TFMessage":
-            for parent, child, t, pose in tf_poses(msg):
-                if parent == "odom" and child in BASE_FRAMES:
+            for role, parent, child, t, pose in robot_transforms(msg):
+                if role == "pose":
                     tf.append((t or stamp, *pose))
                     tf_frames = tf_frames or (parent, child)
-                elif parent in BASE_FRAMES:
+                else:
                     mount[child] = pose
     if not scans:
         topics = ", ".join(f"{t} ({k})" for t, k in summary.topics.items()) or "none"

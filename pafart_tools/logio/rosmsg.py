@@ -8,15 +8,16 @@ import math
 import numpy as np
 
 from ..types import Pose2D, Scan
+from .codecs import _yaw
 
-__all__ = ["BASE_FRAMES", "Extent", "interpolate_pose", "odometry_pose", "scan_from_message",
-           "stamp_ns", "tf_poses", "yaw"]
+__all__ = ["BASE_FRAMES", "Extent", "interpolate_pose", "odometry_frames", "odometry_pose",
+           "robot_transforms", "scan_from_message", "stamp_ns", "yaw"]
 
 BASE_FRAMES = ("base_link", "base_footprint")
 
 
 def yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return _yaw(q.x, q.y, q.z, q.w)
 
 
 def stamp_ns(header) -> int:
@@ -41,12 +42,24 @@ def odometry_pose(msg) -> Pose2D:
     return Pose2D(p.position.x, p.position.y, yaw(p.orientation))
 
 
-def tf_poses(msg):
-    """``(parent, child, stamp ns, Pose2D)`` of every transform of a TFMessage."""
+def odometry_frames(msg) -> tuple[str, str]:
+    """The (odom, base) frame names of an Odometry message; the usual ones where it has none."""
+    return (msg.header.frame_id.lstrip("/") or "odom",
+            msg.child_frame_id.lstrip("/") or "base_link")
+
+
+def robot_transforms(msg):
+    """The transforms of a TFMessage that a log uses, as ``(kind, parent, child, stamp ns,
+    Pose2D)``: kind ``"pose"`` for odom → base_link or base_footprint (the robot's pose),
+    ``"mount"`` for base → a sensor (its mount); the others are left out."""
     for t in msg.transforms:
-        tr = t.transform
-        yield (t.header.frame_id.lstrip("/"), t.child_frame_id.lstrip("/"), stamp_ns(t.header),
-               Pose2D(tr.translation.x, tr.translation.y, yaw(tr.rotation)))
+        parent, child = t.header.frame_id.lstrip("/"), t.child_frame_id.lstrip("/")
+        kind = "pose" if parent == "odom" and child in BASE_FRAMES else \
+            "mount" if parent in BASE_FRAMES else None
+        if kind is not None:
+            tr = t.transform
+            yield (kind, parent, child, stamp_ns(t.header),
+                   Pose2D(tr.translation.x, tr.translation.y, yaw(tr.rotation)))
 
 
 def interpolate_pose(t: np.ndarray, p: np.ndarray, at: int) -> Pose2D:
