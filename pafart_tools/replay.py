@@ -132,8 +132,8 @@ def replay(
                        None if geometry is None else FreeSpace(geometry), live)
             if live is not None:
                 names = meta.get("frames") or {}
-                live.begin(Frames(*(names.get(k, d) for k, d in zip(
-                    Frames._fields, Frames(), strict=True))), mount)
+                live.begin(Frames()._replace(**{k: v for k, v in names.items()
+                                                if k in Frames._fields}), mount)
             wall = time.perf_counter()
             span = max(end_ns - start_ns, 1)
             for record in log.records():

@@ -351,11 +351,9 @@ class _Session:
             self.summary.out_of_order += 1
             return
         if self.writer is None:
-            self.mount = self.mounts.get(scan.frame_id, _NO_MOUNT)
-        grew = self.extent.add(scan, robot, self.mount)
-        if self.writer is None:
-            self._open(scan)
-        self.bounds_grew |= grew
+            self._open(scan, robot)
+        else:
+            self.bounds_grew |= self.extent.add(scan, robot, self.mount)
         self.writer.write_step(Step(scan.stamp_ns, scan, None, robot, None))
         if self.first_stamp < 0:
             self.first_stamp = scan.stamp_ns
@@ -363,20 +361,22 @@ class _Session:
         self.summary.scans += 1
         self.summary.log_seconds = (self.last_stamp - self.first_stamp) / 1e9
 
-    def _open(self, scan: Scan) -> None:
+    def _open(self, scan: Scan, robot: Pose2D) -> None:
+        """The log, at its first scan: the mount and the bounds so far go in its metadata."""
         frame = scan.frame_id
+        self.mount = self.mounts.get(frame, _NO_MOUNT)
         self.summary.mount_source = (f"/tf_static base→{frame}" if frame in self.mounts
                                      else "none: the laser is at base_link")
-        odom_frame, base_frame = self.frames or ("odom", "base_link")
+        self.extent.add(scan, robot, self.mount)
+        frames = Frames("map", *(self.frames or ("odom", "base_link")), frame)
         meta = {"source": "bridge", "source_url": self.url,
                 "subprotocol": self.summary.subprotocol, "pose_source": self.summary.pose_source,
                 "scan_topic": self.summary.scan_topic, "world_bounds": self.extent.bounds(
                     self.margin),
                 "laser": {"mount": list(self.mount), "frame_id": frame,
                           "max_range": scan.range_max},
-                "frames": {"map": "map", "odom": odom_frame, "base": base_frame, "laser": frame}}
-        self.writer = LogWriter(self.output, meta, laser_mount=self.mount,
-                                frames=Frames("map", odom_frame, base_frame, frame),
+                "frames": frames._asdict()}
+        self.writer = LogWriter(self.output, meta, laser_mount=self.mount, frames=frames,
                                 recording=self.recording).open()
         self.writer.write_static_tf(scan.stamp_ns, map_to_odom=True)
 

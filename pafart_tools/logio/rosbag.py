@@ -261,13 +261,13 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
         extent.add(scan, robot, laser_mount)
         placed.append((scan, robot))
     placed.sort(key=lambda sr: sr[0].stamp_ns)
+    frames = Frames("map", odom_frame, base_frame, frame)
     meta = {"source": "rosbag", "source_file": path.name, "reader": summary.reader,
             "pose_source": summary.pose_source, "scan_topic": summary.scan_topic,
             "world_bounds": extent.bounds(margin),
             "laser": {"mount": list(laser_mount), "frame_id": frame,
                       "max_range": placed[0][0].range_max},
-            "frames": {"map": "map", "odom": odom_frame, "base": base_frame, "laser": frame}}
-    frames = Frames("map", odom_frame, base_frame, frame)
+            "frames": frames._asdict()}
     with LogWriter(output, meta, laser_mount=laser_mount, frames=frames,
                    engine="sdk") as log:
         log.write_static_tf(placed[0][0].stamp_ns, map_to_odom=True)
