@@ -14,13 +14,13 @@ is the only one that knows those encodings; read them back with :func:`read_snap
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
+from .bundle import json_safe
 from .errors import LogError
 from .inputs import regular_file
 from .logio import LogWriter
@@ -75,10 +75,8 @@ class MapWriter:
                                          json.dumps(schema).encode())
             self._metrics_channel = writer.register_channel(METRICS_TOPIC, "json", sid)
         for k, (stamp, row) in enumerate(zip(self._stamps, rows, strict=True)):
-            body = {key: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                    for key, v in row.items()}
-            writer.add_message(self._metrics_channel, stamp, json.dumps(body).encode(), stamp,
-                               k)
+            writer.add_message(self._metrics_channel, stamp, json.dumps(json_safe(row)).encode(),
+                               stamp, k)
 
     def close(self) -> None:
         self.writer.close()

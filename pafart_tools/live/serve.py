@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from ..bundle import json_safe
 from ..errors import ConfigError
 from ..logio import codecs
 from ..logio.contract import Frames
@@ -112,9 +113,7 @@ class LiveView:
                                                                         self._poses]),
                            log_time=stamp_ns)
         if self._metrics.has_sinks():
-            body = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                    for k, v in row.items()}
-            self._metrics.log(json.dumps(body).encode(), log_time=stamp_ns)
+            self._metrics.log(json.dumps(json_safe(row)).encode(), log_time=stamp_ns)
 
     def close(self) -> None:
         self.server.close()

@@ -326,6 +326,28 @@ class _Cdr:
 TRIANGLE_LIST, LINE_LIST = 11, 5
 
 
+def _marker_head(w: _Cdr, stamp_ns: int, frame_id: str, ns: str, marker_id: int,
+                 marker_type: int, action: int, position: tuple[float, float, float],
+                 scale: tuple[float, float, float],
+                 rgba: tuple[float, float, float, float]) -> dict[str, int]:
+    """A Marker's fields up to its points (no rotation, no lifetime); the offsets (in
+    ``w.buf``) of its id, position x, y and scale x, y."""
+    w.header(stamp_ns, frame_id)
+    w.string(ns)
+    w.align(4)
+    at = {"id": len(w.buf)}
+    w.pack("iii", marker_id, marker_type, action)
+    w.align(8)
+    at["x"], at["y"] = len(w.buf), len(w.buf) + 8
+    w.pack("7d", *position, 0.0, 0.0, 0.0, 1.0, align=8)
+    at["sx"], at["sy"] = len(w.buf), len(w.buf) + 8
+    w.pack("3d", *scale, align=8)
+    w.pack("4f", *rgba)
+    w.pack("iI", 0, 0)  # lifetime: forever
+    w.pack("B", 0, align=1)  # frame_locked
+    return at
+
+
 def _marker_tail(w: _Cdr, stamp_ns: int, frame_id: str, text: str) -> None:
     """A Marker's fields after its points, all empty but ``text``."""
     w.pack("I", 0)  # colors
@@ -351,14 +373,8 @@ def encode_triangle_marker(stamp_ns: int, frame_id: str, ns: str, marker_id: int
     """
     w = _Cdr()
     w.pack("I", 1)  # markers
-    w.header(stamp_ns, frame_id)
-    w.string(ns)
-    w.pack("iii", marker_id, marker_type, 0)  # ADD
-    w.pack("7d", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, align=8)  # pose
-    w.pack("3d", 1.0, 1.0, 1.0, align=8)  # scale
-    w.pack("4f", *rgba)
-    w.pack("iI", 0, 0)  # lifetime: forever
-    w.pack("B", 0, align=1)  # frame_locked
+    _marker_head(w, stamp_ns, frame_id, ns, marker_id, marker_type, 0,
+                 (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), rgba)
     pts = np.ascontiguousarray(triangles, dtype="<f8").reshape(-1, 3)
     w.pack("I", len(pts))
     if len(pts):
@@ -375,20 +391,8 @@ def _marker(w: _Cdr, stamp_ns: int, frame_id: str, ns: str, action: int,
             rgba: tuple[float, float, float, float], height: float) -> dict[str, int]:
     """One CUBE marker at the origin; the offsets (in ``w.buf``) of its id, position x, y and
     scale x, y, for filling in."""
-    at = {}
-    w.header(stamp_ns, frame_id)
-    w.string(ns)
-    w.align(4)
-    at["id"] = len(w.buf)
-    w.pack("iii", 0, CUBE, action)
-    w.align(8)
-    at["x"], at["y"] = len(w.buf), len(w.buf) + 8
-    w.pack("7d", 0.0, 0.0, height / 2, 0.0, 0.0, 0.0, 1.0, align=8)
-    at["sx"], at["sy"] = len(w.buf), len(w.buf) + 8
-    w.pack("3d", 0.0, 0.0, height, align=8)
-    w.pack("4f", *rgba)
-    w.pack("iI", 0, 0)  # lifetime: forever
-    w.pack("B", 0, align=1)  # frame_locked
+    at = _marker_head(w, stamp_ns, frame_id, ns, 0, CUBE, action, (0.0, 0.0, height / 2),
+                      (0.0, 0.0, height), rgba)
     w.pack("I", 0)  # points
     _marker_tail(w, stamp_ns, frame_id, "")
     return at
