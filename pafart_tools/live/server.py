@@ -20,11 +20,13 @@ __all__ = ["Server"]
 
 
 class _Listener:
+    """Calls a latched channel's sender at each subscription to it."""
+
     def __init__(self) -> None:
-        self.on_first_subscribe: dict[int, Callable[[], None]] = {}
+        self.latched: dict[int, Callable[[], None]] = {}
 
     def on_subscribe(self, client, channel) -> None:
-        callback = self.on_first_subscribe.get(channel.id)
+        callback = self.latched.get(channel.id)
         if callback is not None:
             callback()
 
@@ -66,17 +68,16 @@ class Server:
         from foxglove import Channel, Schema
 
         if ros == 2:
-            schema = Schema(name=typename, encoding="ros2msg", data=codecs.msgdef(typename)
-                            .encode())
-            channel = Channel(topic, message_encoding="cdr", schema=schema, context=self.context)
+            encoding, schema = "cdr", Schema(name=typename, encoding="ros2msg",
+                                             data=codecs.msgdef(typename).encode())
         else:
             package, _, name = typename.partition("/msg/")
             text = _ros1_store().generate_msgdef(typename, ros_version=1)[0]
-            schema = Schema(name=f"{package}/{name}", encoding="ros1msg", data=text.encode())
-            channel = Channel(topic, message_encoding="ros1", schema=schema,
-                              context=self.context)
+            encoding, schema = "ros1", Schema(name=f"{package}/{name}", encoding="ros1msg",
+                                              data=text.encode())
+        channel = Channel(topic, message_encoding=encoding, schema=schema, context=self.context)
         if latched is not None:
-            self._listener.on_first_subscribe[channel.id()] = latched
+            self._listener.latched[channel.id()] = latched
         return channel
 
     def json_channel(self, topic: str, schema: dict[str, Any]):
