@@ -1,22 +1,33 @@
 """Learning speed of PAFARTNA: indexed numba search, full numpy search, and artlib's FuzzyART.
 
-    python bench/bench_fart.py [--sizes 20000 100000] [--rhos 0.95 0.99 0.999]
-                               [--streams clean noisy]
+    python bench/bench_fart.py [--sizes 20000 200000] [--rhos 0.95 0.99 0.999]
+                               [--streams clean noisy] [--baseline REV]
 
 Every path learns the same wall-like stream (pafart_tools.synthetic.wall_stream, seed 1):
 ``clean`` with 0.001 noise, ``noisy`` with 0.002 (about a tenth of the category size budget
-D = (1 − rho)·M at rho 0.99, closer to a real laser). The slow paths learn only a prefix of it
-(--full-limit, --artlib-limit points) so the table finishes in minutes; each is checked to give
-exactly the categories of the indexed path on that prefix. ``cand/pt`` is the mean number of
-candidates a point of the stream examines in the learnt index (the final map: an upper bound
-for the points seen while it grew).
+D = (1 − rho)·M at rho 0.99, closer to a real laser). ``cand/pt`` is the number of categories
+the indexed search tested for vigilance per point while it learnt (the full search tests N).
+The slow paths learn only a prefix of the stream (--full-limit, --artlib-limit points) so the
+table finishes in minutes; ``=full`` says whether the indexed path learnt exactly the full
+search's weights on that prefix (it must), ``=artlib`` whether artlib did. artlib tests
+vigilance as |I ∧ w|/M >= rho where this package tests |I ∧ w| >= rho·M (the paper's |I| = M
+taken exactly): on a stream where a match lands on rho to the last bit the two can round
+differently, so ``no`` there is a tie of the test, not a different algorithm.
+
+``--baseline REV`` also times pafart_tools/fart.py as it was at git revision REV, in the same
+run, on the same points (``base``), and checks it learnt the same weights (in ``=full``).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import platform
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -24,13 +35,14 @@ from pafart_tools.fart import PAFARTNA
 from pafart_tools.synthetic import wall_stream
 
 
-def _rate(fn, n: int, repeat: int = 1) -> float:
+def _rate(fn, n: int, repeat: int = 1) -> tuple[float, object]:
+    """(n / the best of ``repeat`` timings of fn(), what its last call returned)."""
     best = np.inf
     for _ in range(repeat):
         start = time.perf_counter()
-        fn()
+        result = fn()
         best = min(best, time.perf_counter() - start)
-    return n / best
+    return n / best, result
 
 
 def _artlib(x: np.ndarray, rho: float, alpha: float) -> tuple[float, np.ndarray] | None:
@@ -46,70 +58,80 @@ def _artlib(x: np.ndarray, rho: float, alpha: float) -> tuple[float, np.ndarray]
     return rate, np.asarray(model.W)
 
 
-def _candidates(net: PAFARTNA, x: np.ndarray) -> float:
-    """Mean candidates a point of ``x`` examines in the learnt index: the categories whose lower
-    corner lies in the 3 x 3 cells around it (before any vigilance test)."""
-    per_cell = np.zeros(net._gx * net._gy)
-    for j in range(net.n_categories):
-        per_cell[net._cell[j]] += 1
-    grid = per_cell.reshape(net._gx, net._gy)
-    padded = np.pad(grid, 1)
-    window = sum(padded[1 + dx : 1 + dx + net._gx, 1 + dy : 1 + dy + net._gy]
-                 for dx in (-1, 0, 1) for dy in (-1, 0, 1))
-    cx = np.minimum((x[:, 0] * net._gx).astype(int), net._gx - 1)
-    cy = np.minimum((x[:, 1] * net._gy).astype(int), net._gy - 1)
-    return float(window[cx, cy].mean())
+def _baseline(rev: str):
+    """PAFARTNA as pafart_tools/fart.py was at ``rev``, loaded from a file of its own."""
+    root = Path(__file__).resolve().parent.parent
+    source = subprocess.run(["git", "-C", str(root), "show", f"{rev}:pafart_tools/fart.py"],
+                            check=True, capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp(prefix="bench_fart_")) / "fart_baseline.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location("fart_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["fart_baseline"] = module
+    spec.loader.exec_module(module)
+    return module.PAFARTNA
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[20_000, 100_000])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[20_000, 200_000])
     parser.add_argument("--rhos", type=float, nargs="+", default=[0.95, 0.99, 0.999])
     parser.add_argument("--alpha", type=float, default=0.001)
     parser.add_argument("--full-limit", type=int, default=20_000)
     parser.add_argument("--artlib-limit", type=int, default=3_000)
     parser.add_argument("--streams", nargs="+", default=["clean", "noisy"],
                         choices=["clean", "noisy"])
+    parser.add_argument("--baseline", metavar="REV", help="also time fart.py at git REV")
+    parser.add_argument("--repeat", type=int, default=3, help="best of this many (default 3)")
     args = parser.parse_args()
 
-    PAFARTNA(rho=0.9).learn_many(np.random.default_rng(0).random((10, 2)))  # load the cache
+    Base = _baseline(args.baseline) if args.baseline else None
+    warm = wall_stream(2000, np.random.default_rng(0))
+    for cls in (PAFARTNA, Base) if Base else (PAFARTNA,):
+        for rho in args.rhos:
+            cls(rho=rho, alpha=args.alpha).learn_many(warm)  # compile, or load the cache
     print(f"# {platform.processor() or platform.machine()}, {platform.python_version()}, "
-          f"numpy {np.__version__}; points/s (higher is better)")
-    header = (f"{'stream':>6} {'points':>8} {'rho':>6} {'N':>7} {'cand/pt':>8} {'indexed':>12} "
-              f"{'full':>10} {'artlib':>9} {'idx/full':>9} {'idx/artlib':>10}  identical")
+          f"numpy {np.__version__}; points/s (higher is better), best of {args.repeat}")
+    header = (f"{'stream':>6} {'points':>8} {'rho':>6} {'N':>7} {'cand/pt':>8} {'indexed':>11} "
+              + (f"{'base':>10} {'idx/base':>8} " if Base else "")
+              + f"{'full':>8} {'artlib':>7} {'idx/full':>8} {'idx/artlib':>10} {'=full':>5} "
+              f"{'=artlib':>7}")
     print(header)
     print("-" * len(header))
     for stream, n in ((s, n) for s in args.streams for n in args.sizes):
         x = wall_stream(n, np.random.default_rng(1), noise=0.001 if stream == "clean" else 0.002)
         for rho in args.rhos:
-            nets: list[PAFARTNA] = []
+            def learn(cls, rho=rho, x=x) -> PAFARTNA:
+                net = cls(rho=rho, alpha=args.alpha)
+                net.learn_many(x)
+                return net
 
-            def indexed(rho=rho, x=x, nets=nets) -> None:
-                nets.append(PAFARTNA(rho=rho, alpha=args.alpha))
-                nets[-1].learn_many(x)
-
-            fast = _rate(indexed, n, repeat=3)
-            net = nets[-1]
+            fast, net = _rate(lambda learn=learn: learn(PAFARTNA), n, args.repeat)
+            same = True
+            base_cols = ""
+            if Base:
+                base, base_net = _rate(lambda learn=learn: learn(Base), n, args.repeat)
+                same = np.array_equal(base_net.weights, net.weights)
+                base_cols = f"{base:10.0f} {fast / base:8.2f} "
 
             prefix = x[: args.full_limit]
             ref = PAFARTNA(rho=rho, alpha=args.alpha, index=False)
-            full = _rate(lambda ref=ref, prefix=prefix: ref.learn_many(prefix), len(prefix))
-            prefix_net = PAFARTNA(rho=rho, alpha=args.alpha)
-            prefix_net.learn_many(prefix)
-            same = np.array_equal(ref.weights, prefix_net.weights)
+            full, _ = _rate(lambda ref=ref, prefix=prefix: ref.learn_many(prefix), len(prefix))
+            same = same and np.array_equal(ref.weights, learn(PAFARTNA, x=prefix).weights)
 
             art = _artlib(x[: args.artlib_limit], rho, args.alpha)
+            art_same = "-"
             if art is not None:
-                art_net = PAFARTNA(rho=rho, alpha=args.alpha)
-                art_net.learn_many(x[: args.artlib_limit])
-                same = same and np.array_equal(art[1], art_net.weights)
-            art_rate = f"{art[0]:9.0f}" if art else f"{'-':>9}"
+                art_same = "yes" if np.array_equal(
+                    art[1], learn(PAFARTNA, x=x[: args.artlib_limit]).weights) else "no"
+            art_rate = f"{art[0]:7.0f}" if art else f"{'-':>7}"
             art_ratio = f"{fast / art[0]:10.0f}" if art else f"{'-':>10}"
-            print(f"{stream:>6} {n:8d} {rho:6.3f} {net.n_categories:7d} {_candidates(net, x):8.1f} "
-                  f"{fast:12.0f} {full:10.0f} {art_rate} {fast / full:9.0f} {art_ratio}  "
-                  f"{'yes' if same else 'NO'}")
+            print(f"{stream:>6} {n:8d} {rho:6.3f} {net.n_categories:7d} "
+                  f"{net.candidates_examined / n:8.1f} {fast:11.0f} {base_cols}{full:8.0f} "
+                  f"{art_rate} {fast / full:8.0f} {art_ratio} {'yes' if same else 'NO':>5} "
+                  f"{art_same:>7}")
     print(f"# full search on the first {args.full_limit} points, artlib on the first "
-          f"{args.artlib_limit}; identical = same weights as the indexed path on those prefixes")
+          f"{args.artlib_limit}")
 
 
 if __name__ == "__main__":

@@ -7,10 +7,13 @@ Two search paths give the same answer bit for bit:
 
 * ``index=False``: the paper's search over every committed category, in numpy (the reference);
 * ``index=True`` (default): the same arithmetic in numba over a candidate grid. With complement
-  coding and beta = 1 a category can pass vigilance (2) only if R_j ⊕ x keeps
-  |R_j ⊕ x| <= (1 − rho)·M = D (eq. (5)), so its lower corner u_j lies within D of x on every
-  axis. Lower corners are filed in a uniform grid of cell side >= D over the first two axes, and
-  only the 3 x 3 cells around x are searched.
+  coding and beta = 1, x passes vigilance (2) for category j only if |R_j ⊕ x| <= (1 − rho)·M
+  = D (eq. (5)), i.e. only if the L1 distance from x to R_j is at most its *reach*
+  r_j = D − |R_j| = |w_j| − rho·M. So x can only resonate with a category whose reach box
+  [u_j − r_j, v_j + r_j] contains it. Each category is filed in every cell (a uniform grid
+  over the first two axes) that its reach box overlaps, and a point searches its own cell
+  only. Learning grows R_j by exactly what it takes from r_j, so the reach box only shrinks
+  (a category leaves cells, never enters new ones, while it learns); a CD operation refiles.
 
 Both evaluate |I ∧ w_j| and |w_j| as left-to-right sums and |I| as M (complement coding makes
 |I| = M exactly in the paper), so the candidate set changes nothing but the cost.
@@ -18,100 +21,208 @@ Both evaluate |I ∧ w_j| and |w_j| as left-to-right sums and |I| as M (compleme
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
 __all__ = ["PAFARTNA"]
 
 _GRID_MAX_CELLS_PER_AXIS = 1024
-# Cells are a hair wider than D so that float rounding in u*G and x*G can never push a category
-# that might pass vigilance out of the 3 x 3 neighbourhood.
-_CELL_SLACK = 1.0 + 1e-6
+# A cell's side as a multiple of D: a point examines the categories whose reach box overlaps
+# its cell, so smaller cells examine fewer (bench/bench_fart.py, cand/pt) but file each
+# category in more of them.
+_CELL_PER_D = 1.0
+# Added to every reach: float rounding in |I ∧ w_j| (~1e-16) can never let a point pass
+# vigilance outside a reach box this much wider.
+_REACH_SLACK = 1e-9
+# Slots a cell's bucket starts with when it is first written; a full bucket moves to the end of
+# the pool with twice as many.
+_BUCKET_MIN = 4
 
 
 # --------------------------------------------------------------------------------------------
 # numba kernels: they mutate the arrays they are given and never allocate per point.
+#
+# The index: ``bucket[c] = (start, count, capacity)`` places the numbers of cell c's candidates
+# in slots start.. of ``pool``; ``span[j] = (x0, x1, y0, y1)`` are the cells (inclusive) j is
+# filed in, x0 = −1 when it is not filed;
+# ``meta = (pool slots used, largest bucket capacity, candidates examined)``. The small helpers
+# are inlined: a call between kernels passes every array with reference counting, which cost
+# more than the search.
+
+_START, _COUNT, _CAP = 0, 1, 2
 
 
-@njit(cache=True)
-def _cell_of(w, j, dim, gx, gy):
-    cx = min(int(w[j, 0] * gx), gx - 1)
-    cy = min(int(w[j, 1] * gy), gy - 1) if dim > 1 else 0
-    return cx * gy + cy
+@njit(cache=True, inline="always")
+def _axis_cells(lo, hi, g):
+    a = min(max(math.floor(lo * g), 0), g - 1)
+    b = min(max(math.floor(hi * g), 0), g - 1)
+    return a, b
 
 
-@njit(cache=True)
-def _link(j, cell, head, nxt, prv, cell_of):
-    cell_of[j] = cell
-    prv[j] = -1
-    nxt[j] = head[cell]
-    if head[cell] != -1:
-        prv[head[cell]] = j
-    head[cell] = j
-
-
-@njit(cache=True)
-def _unlink(j, head, nxt, prv, cell_of):
-    cell = cell_of[j]
-    if prv[j] != -1:
-        nxt[prv[j]] = nxt[j]
+@njit(cache=True, inline="always")
+def _reach_span(w, wnorm, j, m, rho, gx, gy, span, row):
+    """span[row] = the cells that category j's reach box (slack included) overlaps."""
+    r = max(wnorm[j] - rho * m, 0.0) + _REACH_SLACK
+    x0, x1 = _axis_cells(w[j, 0] - r, 1.0 - w[j, m] + r, gx)
+    span[row, 0] = x0
+    span[row, 1] = x1
+    if m > 1:
+        y0, y1 = _axis_cells(w[j, 1] - r, 1.0 - w[j, m + 1] + r, gy)
+        span[row, 2] = y0
+        span[row, 3] = y1
     else:
-        head[cell] = nxt[j]
-    if nxt[j] != -1:
-        prv[nxt[j]] = prv[j]
-    cell_of[j] = -1
+        span[row, 2] = 0
+        span[row, 3] = 0
+
+
+@njit(cache=True, inline="always")
+def _room(most, meta):
+    """Pool slots that filing one category in ``most`` cells may take (each bucket may move)."""
+    return most * max(2 * meta[1], _BUCKET_MIN)
+
+
+@njit(cache=True, inline="always")
+def _insert(j, c, bucket, pool, meta):
+    if bucket[c, _COUNT] == bucket[c, _CAP]:
+        size = max(2 * bucket[c, _CAP], _BUCKET_MIN)
+        end = meta[0]
+        for q in range(bucket[c, _COUNT]):
+            pool[end + q] = pool[bucket[c, _START] + q]
+        bucket[c, _START] = end
+        bucket[c, _CAP] = size
+        meta[0] = end + size
+        meta[1] = max(meta[1], size)
+    pool[bucket[c, _START] + bucket[c, _COUNT]] = j
+    bucket[c, _COUNT] += 1
+
+
+@njit(cache=True, inline="always")
+def _remove(j, c, bucket, pool):
+    last = bucket[c, _START] + bucket[c, _COUNT] - 1
+    for q in range(bucket[c, _START], last + 1):
+        if pool[q] == j:
+            pool[q] = pool[last]
+            bucket[c, _COUNT] -= 1
+            return
+
+
+@njit(cache=True, inline="always")
+def _file(j, gy, bucket, pool, span, meta):
+    for cx in range(span[j, 0], span[j, 1] + 1):
+        for cy in range(span[j, 2], span[j, 3] + 1):
+            _insert(j, cx * gy + cy, bucket, pool, meta)
 
 
 @njit(cache=True)
-def _refile(j, w, dim, gx, gy, head, nxt, prv, cell_of):
-    cell = _cell_of(w, j, dim, gx, gy)
-    if cell != cell_of[j]:
-        if cell_of[j] != -1:
-            _unlink(j, head, nxt, prv, cell_of)
-        _link(j, cell, head, nxt, prv, cell_of)
+def _unfile(j, gy, bucket, pool, span):
+    if span[j, 0] == -1:
+        return
+    for cx in range(span[j, 0], span[j, 1] + 1):
+        for cy in range(span[j, 2], span[j, 3] + 1):
+            _remove(j, cx * gy + cy, bucket, pool)
+    span[j, 0] = -1
 
 
 @njit(cache=True)
-def _rebuild_index(w, n, dim, gx, gy, head, nxt, prv, cell_of):
-    head[:] = -1
-    cell_of[:] = -1
-    for j in range(n - 1, -1, -1):
-        _link(j, _cell_of(w, j, dim, gx, gy), head, nxt, prv, cell_of)
+def _refile(j, w, wnorm, m, rho, gx, gy, bucket, pool, span, meta):
+    """File j afresh after a CD operation set its weights (the caller made room)."""
+    _unfile(j, gy, bucket, pool, span)
+    _reach_span(w, wnorm, j, m, rho, gx, gy, span, j)
+    _file(j, gy, bucket, pool, span, meta)
 
 
 @njit(cache=True)
-def _learn_block(x, w, wnorm, n, rho, alpha, gx, gy, head, nxt, prv, cell_of, labels, start):
-    """Learn rows x[start:] until done or capacity is full; return (rows done, new n)."""
+def _renumber(old, new, gy, bucket, pool, span):
+    """Category ``old`` becomes number ``new`` in every bucket it is filed in (CP, eq. (7))."""
+    for cx in range(span[old, 0], span[old, 1] + 1):
+        for cy in range(span[old, 2], span[old, 3] + 1):
+            c = cx * gy + cy
+            for q in range(bucket[c, _START], bucket[c, _START] + bucket[c, _COUNT]):
+                if pool[q] == old:
+                    pool[q] = new
+    for k in range(4):
+        span[new, k] = span[old, k]
+    span[old, 0] = -1
+
+
+@njit(cache=True, inline="always")
+def _shrink(j, w, wnorm, m, rho, gx, gy, bucket, pool, span, scratch):
+    """After fast learning changed w[j]: leave the cells its shrunk reach box no longer
+    overlaps.
+
+    The new span is intersected with the old one: in exact arithmetic it lies inside it, and the
+    slack covers the rounding, so j stays filed wherever a point might still pass vigilance.
+    """
+    _reach_span(w, wnorm, j, m, rho, gx, gy, scratch, 0)
+    x0 = max(scratch[0, 0], span[j, 0])
+    x1 = min(scratch[0, 1], span[j, 1])
+    y0 = max(scratch[0, 2], span[j, 2])
+    y1 = min(scratch[0, 3], span[j, 3])
+    if x0 == span[j, 0] and x1 == span[j, 1] and y0 == span[j, 2] and y1 == span[j, 3]:
+        return
+    for cx in range(span[j, 0], span[j, 1] + 1):
+        for cy in range(span[j, 2], span[j, 3] + 1):
+            if cx < x0 or cx > x1 or cy < y0 or cy > y1:
+                _remove(j, cx * gy + cy, bucket, pool)
+    span[j, 0] = x0
+    span[j, 1] = x1
+    span[j, 2] = y0
+    span[j, 3] = y1
+
+
+@njit(cache=True)
+def _learn_block(x, w, wnorm, n, rho, alpha, gx, gy, bucket, pool, span, meta, most,
+                 labels, first):
+    """Learn rows x[first:] until done, the weights are full or the pool may not hold one more
+    category (filed in at most ``most`` cells); return (rows done, new n)."""
     m = x.shape[1]
     m2 = 2 * m
-    cap = w.shape[0]
     threshold = rho * m
     inp = np.empty(m2)
-    i = start
+    scratch = np.empty((1, 4), dtype=span.dtype)
+    passing = np.empty(max(meta[1], _BUCKET_MIN), dtype=np.int64)
+    activity = np.empty(passing.shape[0])
+    examined = 0
+    i = first
     while i < x.shape[0]:
+        if n == w.shape[0] or pool.shape[0] - meta[0] < _room(most, meta):
+            break
         for k in range(m):
             inp[k] = x[i, k]
             inp[m + k] = 1.0 - x[i, k]
         cx = min(int(x[i, 0] * gx), gx - 1)
         cy = min(int(x[i, 1] * gy), gy - 1) if m > 1 else 0
+        c = cx * gy + cy
+        first_slot = bucket[c, _START]
+        count = bucket[c, _COUNT]
+        if count > passing.shape[0]:
+            passing = np.empty(2 * count, dtype=np.int64)
+            activity = np.empty(2 * count)
+        examined += count
+        # Vigilance (2) first, without a branch (which candidates pass is unpredictable), then
+        # the choice function (1) for the few that passed.
+        passed = 0
+        for q in range(first_slot, first_slot + count):
+            j = pool[q]
+            s = 0.0
+            for k in range(m2):
+                a = inp[k]
+                b = w[j, k]
+                s += a if a < b else b
+            passing[passed] = j
+            activity[passed] = s
+            passed += s >= threshold
         best = -1
         best_t = -1.0
-        for ax in range(max(cx - 1, 0), min(cx + 2, gx)):
-            for ay in range(max(cy - 1, 0), min(cy + 2, gy)):
-                j = head[ax * gy + ay]
-                while j != -1:
-                    s = 0.0
-                    for k in range(m2):
-                        s += min(inp[k], w[j, k])
-                    if s >= threshold:
-                        t = s / (alpha + wnorm[j])
-                        if t > best_t or (t == best_t and j < best):
-                            best_t = t
-                            best = j
-                    j = nxt[j]
+        for p in range(passed):
+            j = passing[p]
+            t = activity[p] / (alpha + wnorm[j])
+            if t > best_t or (t == best_t and j < best):
+                best_t = t
+                best = j
         if best == -1:
-            if n == cap:
-                break
             best = n
             s = 0.0
             for k in range(m2):
@@ -119,18 +230,48 @@ def _learn_block(x, w, wnorm, n, rho, alpha, gx, gy, head, nxt, prv, cell_of, la
                 s += inp[k]
             wnorm[best] = s
             n += 1
-            _link(best, _cell_of(w, best, m, gx, gy), head, nxt, prv, cell_of)
+            _reach_span(w, wnorm, best, m, rho, gx, gy, span, best)
+            _file(best, gy, bucket, pool, span, meta)
         else:
             s = 0.0
             for k in range(m2):
-                v = min(inp[k], w[best, k])
+                a = inp[k]
+                b = w[best, k]
+                v = a if a < b else b
                 w[best, k] = v
                 s += v
             wnorm[best] = s
-            _refile(best, w, m, gx, gy, head, nxt, prv, cell_of)
+            _shrink(best, w, wnorm, m, rho, gx, gy, bucket, pool, span, scratch)
         labels[i] = best
         i += 1
+    meta[2] += examined
     return i, n
+
+
+@njit(cache=True)
+def _build_index(w, wnorm, n, m, rho, gx, gy, span, most):
+    """A fresh index of categories 0..n−1: each bucket with room to double, and as many free
+    pool slots again past them (at least room for a few new categories in ``most`` cells)."""
+    cells = gx * gy
+    bucket = np.zeros((cells, 3), dtype=np.int32)
+    for j in range(n):
+        _reach_span(w, wnorm, j, m, rho, gx, gy, span, j)
+        for cx in range(span[j, 0], span[j, 1] + 1):
+            for cy in range(span[j, 2], span[j, 3] + 1):
+                bucket[cx * gy + cy, _CAP] += 2
+    span[n:, 0] = -1
+    used = 0
+    largest = 0
+    for c in range(cells):
+        bucket[c, _START] = used
+        largest = max(largest, bucket[c, _CAP])
+        used += bucket[c, _CAP]
+    meta = np.array([used, largest, 0], dtype=np.int64)
+    size = used + max(used, 4 * _room(most, meta), 1024)
+    pool = np.empty(size, dtype=np.int32)
+    for j in range(n):
+        _file(j, gy, bucket, pool, span, meta)
+    return bucket, pool, meta
 
 
 # --------------------------------------------------------------------------------------------
@@ -186,15 +327,19 @@ class PAFARTNA:
         self._w = np.ones((capacity, 2 * self.dim))
         self._wnorm = np.zeros(capacity)
         self._n = 0
-        reach = (1.0 - self.rho) * self.dim * _CELL_SLACK
-        cells = _GRID_MAX_CELLS_PER_AXIS if reach <= 0 else int(1.0 / reach)
-        cells = min(max(cells, 1), _GRID_MAX_CELLS_PER_AXIS)
+        side = self.max_size * _CELL_PER_D
+        cells = _GRID_MAX_CELLS_PER_AXIS if side <= 1.0 / _GRID_MAX_CELLS_PER_AXIS \
+            else max(int(1.0 / side), 1)
         self._gx = cells
         self._gy = cells if self.dim > 1 else 1
-        self._head = np.full(self._gx * self._gy, -1, dtype=np.int64)
-        self._nxt = np.full(capacity, -1, dtype=np.int64)
-        self._prv = np.full(capacity, -1, dtype=np.int64)
-        self._cell = np.full(capacity, -1, dtype=np.int64)
+        # A reach box is at most 2(D + slack) wide on an axis (D − |R_j| on each side of R_j),
+        # and an interval of width L overlaps at most floor(L·g) + 2 cells.
+        per_axis = min(int(2.0 * (self.max_size + _REACH_SLACK) * cells) + 2, cells)
+        self._most = per_axis * (per_axis if self.dim > 1 else 1)
+        self._span = np.full((capacity, 4), -1, dtype=np.int32)
+        self._examined = 0
+        self._meta = np.zeros(3, dtype=np.int64)
+        self._rebuild_index()
 
     # ---- state ------------------------------------------------------------------------------
 
@@ -202,6 +347,12 @@ class PAFARTNA:
     def n_categories(self) -> int:
         """N, the number of committed categories."""
         return self._n
+
+    @property
+    def candidates_examined(self) -> int:
+        """Categories the indexed search has tested for vigilance so far: its cost, which the
+        full search would put at N per point (bench/bench_fart.py prints it per point)."""
+        return self._examined + int(self._meta[2])
 
     @property
     def max_size(self) -> float:
@@ -263,10 +414,11 @@ class PAFARTNA:
             while done < x.shape[0]:
                 done, self._n = _learn_block(
                     x, self._w, self._wnorm, self._n, self.rho, self.alpha, self._gx, self._gy,
-                    self._head, self._nxt, self._prv, self._cell, labels, done,
+                    self._bucket, self._pool, self._span, self._meta, self._most,
+                    labels, done,
                 )
                 if done < x.shape[0]:
-                    self._grow()
+                    self._make_room()
         else:
             for i in range(x.shape[0]):
                 labels[i] = self._learn_reference(x[i])
@@ -310,18 +462,13 @@ class PAFARTNA:
             self._w[last] = 1.0
             self._wnorm[last] = 0.0
             self._n = last
-            _rebuild_index(
-                self._w, self._n, self.dim, self._gx, self._gy,
-                self._head, self._nxt, self._prv, self._cell,
-            )
+            self._rebuild_index()
             return
-        _unlink(j, self._head, self._nxt, self._prv, self._cell)
+        _unfile(j, self._gy, self._bucket, self._pool, self._span)
         if j != last:
-            _unlink(last, self._head, self._nxt, self._prv, self._cell)
             self._w[j] = self._w[last]
             self._wnorm[j] = self._wnorm[last]
-            _refile(j, self._w, self.dim, self._gx, self._gy,
-                    self._head, self._nxt, self._prv, self._cell)
+            _renumber(last, j, self._gy, self._bucket, self._pool, self._span)
         self._w[last] = 1.0
         self._wnorm[last] = 0.0
         self._n = last
@@ -344,30 +491,39 @@ class PAFARTNA:
     # ---- internals --------------------------------------------------------------------------
 
     def _append(self, weights: np.ndarray) -> int:
-        if self._n == self._w.shape[0]:
-            self._grow()
+        self._make_room()
         j = self._n
         self._n += 1
-        self._w[j] = weights
-        self._wnorm[j] = _sum_columns(weights[None, :])[0]
-        _link(j, _cell_of(self._w, j, self.dim, self._gx, self._gy),
-              self._head, self._nxt, self._prv, self._cell)
+        self._set(j, weights)
         return j
 
     def _set(self, j: int, weights: np.ndarray) -> None:
+        """Give category j new weights and refile it (a CD operation: its box may move)."""
+        _unfile(j, self._gy, self._bucket, self._pool, self._span)
         self._w[j] = weights
         self._wnorm[j] = _sum_columns(weights[None, :])[0]
-        _refile(j, self._w, self.dim, self._gx, self._gy,
-                self._head, self._nxt, self._prv, self._cell)
+        if len(self._pool) - self._meta[0] < _room(self._most, self._meta):
+            self._rebuild_index()
+        _refile(j, self._w, self._wnorm, self.dim, self.rho, self._gx, self._gy,
+                self._bucket, self._pool, self._span, self._meta)
 
-    def _grow(self) -> None:
-        cap = self._w.shape[0]
-        extra = cap
-        self._w = np.concatenate([self._w, np.ones((extra, 2 * self.dim))])
-        self._wnorm = np.concatenate([self._wnorm, np.zeros(extra)])
-        self._nxt = np.concatenate([self._nxt, np.full(extra, -1, dtype=np.int64)])
-        self._prv = np.concatenate([self._prv, np.full(extra, -1, dtype=np.int64)])
-        self._cell = np.concatenate([self._cell, np.full(extra, -1, dtype=np.int64)])
+    def _make_room(self) -> None:
+        """Room for one more category: in the weights, and in the index's pool."""
+        if self._n == self._w.shape[0]:
+            extra = self._w.shape[0]
+            self._w = np.concatenate([self._w, np.ones((extra, 2 * self.dim))])
+            self._wnorm = np.concatenate([self._wnorm, np.zeros(extra)])
+            self._span = np.concatenate([self._span, np.full((extra, 4), -1, dtype=np.int32)])
+        if len(self._pool) - self._meta[0] < _room(self._most, self._meta):
+            self._rebuild_index()
+
+    def _rebuild_index(self) -> None:
+        """File every category afresh (tight spans), with a pool that may grow by its size."""
+        self._examined += int(self._meta[2])
+        self._bucket, self._pool, self._meta = _build_index(
+            self._w, self._wnorm, self._n, self.dim, self.rho, self._gx, self._gy, self._span,
+            self._most,
+        )
 
     def _checked_box(self, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         lo = self._as_vector(lower, "lower")

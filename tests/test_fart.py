@@ -47,24 +47,34 @@ def _assert_bounds(net: PAFARTNA) -> None:
 
 
 def _assert_index(net: PAFARTNA) -> None:
-    """The candidate index as the kernel keeps it: every category filed exactly once, in the
-    cell of its lower corner u (the last cell of an axis closed), on a list linked both ways;
-    empty cells and free slots hold -1. Equal results alone cannot show a category filed in a
-    neighbouring cell (it is still found), a list that is walked past its end, or a stale slot."""
-    n, gx, gy, w = net._n, net._gx, net._gy, net._w
-    seen: list[int] = []
+    """The candidate index as the kernel keeps it: category j is in the bucket of exactly the
+    cells of its span, once each, and the span covers every cell its reach box
+    [u − r, v + r], r = |w| − rho·M, overlaps (so no point that can pass vigilance misses it);
+    buckets fit their capacity and never share pool slots; unused rows are unfiled. Equal
+    results alone cannot show a stale number left in a bucket or a bucket overrunning
+    another's slots."""
+    n, gx, gy, w, span = net._n, net._gx, net._gy, net._w, net._span
+    members: dict[int, list[int]] = {}
+    slots: set[int] = set()
     for cell in range(gx * gy):
-        j, before = int(net._head[cell]), -1
-        while j != -1:
-            assert 0 <= j < n and net._prv[j] == before and net._cell[j] == cell
-            cx = min(int(w[j, 0] * gx), gx - 1)
-            cy = min(int(w[j, 1] * gy), gy - 1) if net.dim > 1 else 0
-            assert cell == cx * gy + cy
-            seen.append(j)
-            assert len(seen) <= n
-            before, j = j, int(net._nxt[j])
-    assert sorted(seen) == list(range(n))
-    assert (net._cell[n:] == -1).all()
+        start, count, cap = net._bucket[cell].tolist()
+        assert 0 <= count <= cap and start + cap <= net._meta[0] <= len(net._pool)
+        if count:
+            assert not slots & set(range(start, start + cap))
+            slots |= set(range(start, start + cap))
+        for j in net._pool[start : start + count].tolist():
+            assert 0 <= j < n
+            members.setdefault(j, []).append(cell)
+    for j in range(n):
+        x0, x1, y0, y1 = span[j].tolist()
+        cells = sorted(cx * gy + cy for cx in range(x0, x1 + 1) for cy in range(y0, y1 + 1))
+        assert sorted(members.get(j, [])) == cells
+        reach = w[j].sum() - net.rho * net.dim
+        lo, hi = w[j, : net.dim] - reach, 1.0 - w[j, net.dim :] + reach
+        for axis, g, (a, b) in ((0, gx, (x0, x1)), (1, gy, (y0, y1)))[: min(net.dim, 2)]:
+            assert a <= min(max(int(np.floor(lo[axis] * g)), 0), g - 1)
+            assert b >= min(max(int(np.floor(hi[axis] * g)), 0), g - 1)
+    assert (span[n:, 0] == -1).all()
 
 
 # ---- construction and input checks -----------------------------------------------------------
@@ -133,6 +143,16 @@ def test_indexed_equals_full_search(kind: str, rho: float, alpha: float) -> None
     fast, slow = PAFARTNA(rho=rho, alpha=alpha), PAFARTNA(rho=rho, alpha=alpha, index=False)
     assert np.array_equal(fast.learn_many(x), slow.learn_many(x))
     _assert_same(fast, slow)
+
+
+@pytest.mark.parametrize("rho", [0.5, 0.99])
+def test_signed_zeros_learn_the_full_searchs_bits(rho: float) -> None:
+    """−0.0 is a valid coordinate; a min that kept the input's zero where np.minimum keeps the
+    weight's would leave weights equal as numbers but not as bits."""
+    x = np.array([[-0.0, 0.5], [0.0, 0.5], [-0.0, -0.0], [1.0, -0.0], [0.0, 0.0], [-0.0, 1.0]])
+    fast, slow = PAFARTNA(rho=rho), PAFARTNA(rho=rho, index=False)
+    assert np.array_equal(fast.learn_many(x), slow.learn_many(x))
+    assert np.array_equal(fast.weights.view(np.int64), slow.weights.view(np.int64))
 
 
 @pytest.mark.parametrize("dim", [1, 3, 4])
