@@ -55,6 +55,12 @@ _START, _COUNT, _CAP = 0, 1, 2
 
 
 @njit(cache=True, inline="always")
+def _min(a, b):
+    """np.minimum's choice for non-NaN floats: the second on a tie (−0.0 vs 0.0)."""
+    return a if a < b else b
+
+
+@njit(cache=True, inline="always")
 def _axis_cells(lo, hi, g):
     a = min(max(math.floor(lo * g), 0), g - 1)
     b = min(max(math.floor(hi * g), 0), g - 1)
@@ -204,16 +210,27 @@ def _learn_block(x, w, wnorm, n, rho, alpha, gx, gy, bucket, pool, span, meta, m
         # Vigilance (2) first, without a branch (which candidates pass is unpredictable), then
         # the choice function (1) for the few that passed.
         passed = 0
-        for q in range(first_slot, first_slot + count):
-            j = pool[q]
-            s = 0.0
-            for k in range(m2):
-                a = inp[k]
-                b = w[j, k]
-                s += a if a < b else b
-            passing[passed] = j
-            activity[passed] = s
-            passed += s >= threshold
+        if m == 2:  # the map's case, unrolled: the same sums in the same order
+            i0, i1, i2, i3 = inp[0], inp[1], inp[2], inp[3]
+            for q in range(first_slot, first_slot + count):
+                j = pool[q]
+                s = 0.0
+                s += _min(i0, w[j, 0])
+                s += _min(i1, w[j, 1])
+                s += _min(i2, w[j, 2])
+                s += _min(i3, w[j, 3])
+                passing[passed] = j
+                activity[passed] = s
+                passed += s >= threshold
+        else:
+            for q in range(first_slot, first_slot + count):
+                j = pool[q]
+                s = 0.0
+                for k in range(m2):
+                    s += _min(inp[k], w[j, k])
+                passing[passed] = j
+                activity[passed] = s
+                passed += s >= threshold
         best = -1
         best_t = -1.0
         for p in range(passed):
@@ -235,9 +252,7 @@ def _learn_block(x, w, wnorm, n, rho, alpha, gx, gy, bucket, pool, span, meta, m
         else:
             s = 0.0
             for k in range(m2):
-                a = inp[k]
-                b = w[best, k]
-                v = a if a < b else b
+                v = _min(inp[k], w[best, k])
                 w[best, k] = v
                 s += v
             wnorm[best] = s
