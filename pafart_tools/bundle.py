@@ -4,7 +4,7 @@
     summary.json     one number per metric
     timeseries.csv   the same metrics over log time
     trials.csv       one row per trial
-    map.mcap         the map's evolution: /map/fars MarkerArray snapshots
+    map.mcap         the map's evolution: /map/fars MarkerArray changes
 
 A bundle is built under a temporary name beside its target and renamed into place whole.
 """

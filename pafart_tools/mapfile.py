@@ -1,11 +1,14 @@
 """``map.mcap``: the learned map over time, written by ``replay`` and read by the report.
 
-One snapshot per evaluation: the whole map as one ``visualization_msgs/MarkerArray`` with a
-single TRIANGLE_LIST marker on ``/map/fars`` (frame ``map``), two triangles per box in the
-vertex order of ``codecs.box_triangles``, so Foxglove draws it as it is; and the same map as a
-``nav_msgs/OccupancyGrid`` on ``/map`` (``occupancy``), which nav2 and RViz read. This module
-is the only one that knows those encodings; read them back with :func:`read_snapshots` and
-:func:`read_occupancy`.
+One message per evaluation on ``/map/fars`` (frame ``map``): a MarkerArray of one marker per
+box (a TRIANGLE_LIST of two triangles, its corners exact), each box with an id it keeps while
+it does not change, holding what changed since the last evaluation (DELETE the boxes that
+went, ADD the new ones), with a keyframe (DELETEALL, then every box) once the changes written
+since the last keyframe outnumber its boxes :data:`KEYFRAME_AFTER` times: Foxglove draws such
+deltas as they come, and the file grows with the changes, not with the map. And the same map
+as a ``nav_msgs/OccupancyGrid`` on ``/map`` (``occupancy``), which nav2 and RViz read. This
+module is the only one that knows those encodings; read them back with
+:func:`read_snapshots` and :func:`read_occupancy`.
 
     from pafart_tools.mapfile import read_snapshots
     for stamp_ns, boxes in read_snapshots("exp2-pafartna/map.mcap").items(): ...
@@ -13,6 +16,7 @@ is the only one that knows those encodings; read them back with :func:`read_snap
 
 from __future__ import annotations
 
+import heapq
 import json
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
@@ -37,6 +41,10 @@ _TYPE = "visualization_msgs/msg/MarkerArray"
 _GRID_TYPE = "nav_msgs/msg/OccupancyGrid"
 _COLOUR = (0.85, 0.2, 0.2, 0.6)
 _Z = 0.01  # a hair above the floor, so the map draws over a grid at z = 0
+# A keyframe once the boxes added and deleted since the last one reach this many times its
+# boxes: reading any snapshot then decodes at most that many times the map, and the file stays
+# within (1 + 1/KEYFRAME_AFTER) of the changes themselves.
+KEYFRAME_AFTER = 4
 
 
 class MapWriter:
@@ -48,17 +56,57 @@ class MapWriter:
         self.writer = LogWriter(Path(path), {"source": "replay"}, compression="zstd").open()
         self._metrics_channel: int | None = None
         self._stamps: list[int] = []  # of the snapshots, for the metrics written at the end
+        self._ids: dict[bytes, list[int]] = {}  # a box's exact bytes -> the ids of its copies
+        self._free: list[int] = []  # ids of deleted boxes, reused smallest first
+        self._next_id = 0
+        self._changes = 0  # boxes added or deleted since the last keyframe
+        self._keyframe_size = -1  # boxes in the last keyframe; -1: none written yet
 
     def snapshot(self, stamp_ns: int, rects: np.ndarray,
                  occupancy: tuple[GridGeometry, np.ndarray] | None = None) -> None:
         """The map's (N, 4) boxes x0, y0, x1, y1 at ``stamp_ns``, and its occupancy grid."""
         self._stamps.append(stamp_ns)
-        self.writer.write_raw(MAP_TOPIC, _TYPE, stamp_ns, cdr.encode_triangle_marker(
-            stamp_ns, "map", "fars", 0, cdr.box_triangles(rects, _Z), _COLOUR))
+        rects = np.ascontiguousarray(rects, dtype="<f8").reshape(-1, 4)
+        ids, added, deleted = self._diff(rects)
+        self._changes += len(added) + len(deleted)
+        if self._changes > KEYFRAME_AFTER * max(self._keyframe_size, 0) or \
+                self._keyframe_size < 0:
+            order = np.argsort(ids, kind="stable")
+            message = cdr.encode_box_markers(stamp_ns, "map", "fars", ids[order], rects[order],
+                                             _COLOUR, _Z, replace=True)
+            self._changes, self._keyframe_size = 0, len(rects)
+        else:
+            message = cdr.encode_box_markers(stamp_ns, "map", "fars", ids[added], rects[added],
+                                             _COLOUR, _Z, deleted=deleted)
+        self.writer.write_raw(MAP_TOPIC, _TYPE, stamp_ns, message)
         if occupancy is not None:
             g, grid = occupancy
             self.writer.write_raw(GRID_TOPIC, _GRID_TYPE, stamp_ns, cdr.encode_occupancy_grid(
                 stamp_ns, "map", g.resolution, (g.x0, g.y0), grid))
+
+    def _diff(self, rects: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each box's id (an unchanged box keeps its own), the rows that are new, and the ids
+        of the boxes that went."""
+        last, now = self._ids, {}
+        ids = np.empty(len(rects), dtype=np.int64)
+        added = []
+        for row, key in enumerate(rects.view("V32").ravel().tolist()):
+            kept = last.get(key)
+            if kept:
+                ids[row] = kept.pop()
+            else:
+                ids[row] = heapq.heappop(self._free) if self._free else self._new_id()
+                added.append(row)
+            now.setdefault(key, []).append(int(ids[row]))
+        deleted = [i for gone in last.values() for i in gone]
+        for i in deleted:
+            heapq.heappush(self._free, i)
+        self._ids = now
+        return ids, np.asarray(added, dtype=np.int64), np.asarray(deleted, dtype=np.int64)
+
+    def _new_id(self) -> int:
+        self._next_id += 1
+        return self._next_id - 1
 
     def metrics(self, rows: list[dict]) -> None:
         """The evaluation rows (``t`` in seconds, metric values), one per snapshot in order, as
@@ -117,12 +165,8 @@ def snapshot_at(path: str | Path, at_ns: int | None = None, error: type[Exceptio
                 ) -> tuple[int, np.ndarray] | None:
     """The boxes of the snapshot at ``at_ns`` (the last at or before it, else the first;
     default the last of all) and its stamp; None when the file holds none."""
-    path = Path(path)
-    with _reading(path, "map snapshots", error):
-        found = _last_at(path, MAP_TOPIC, at_ns, error)
-        if found is None:
-            return None
-        return found[0], cdr.triangle_boxes(cdr.decode_triangle_points(found[1]))
+    found = _snapshots(Path(path), [2**63 - 1 if at_ns is None else at_ns], error)
+    return next(iter(found.values()), None)
 
 
 def read_occupancy(path: str | Path, at_ns: int | None = None,
@@ -143,23 +187,48 @@ def read_occupancy(path: str | Path, at_ns: int | None = None,
 
 def read_snapshots(path: str | Path, stamps: Iterable[int] | None = None,
                    error: type[Exception] = LogError) -> dict[int, np.ndarray]:
-    """The snapshots' (N, 4) boxes by stamp: every one, or for each of ``stamps`` the last one
-    at or before it (else the first), decoding only those. A damaged file raises ``error``
-    with one line naming it."""
+    """The snapshots' (N, 4) boxes by stamp, in the order of their ids: every one, or for each
+    of ``stamps`` the last one at or before it (else the first). A damaged file raises
+    ``error`` with one line naming it."""
+    found = _snapshots(Path(path), None if stamps is None else sorted(set(stamps)), error)
+    return {stamp: boxes for stamp, (_, boxes) in found.items()}
+
+
+def _snapshots(path: Path, wanted: list[int] | None, error: type[Exception]
+               ) -> dict[int, tuple[int, np.ndarray]]:
+    """Play the deltas from the start: {wanted stamp (or every stamp): (the stamp of its
+    snapshot, its boxes)}."""
     from mcap.reader import make_reader
 
-    path = Path(path)
-    wanted = None if stamps is None else sorted(set(stamps))
-    chosen: dict[int, tuple[int, bytes]] = {}
+    boxes: dict[int, tuple[float, float, float, float]] = {}
+    chosen: dict[int, tuple[int, np.ndarray]] = {}
+    pending = list(wanted or [])[::-1]  # ascending, popped from the end
+
+    def current() -> np.ndarray:
+        return np.array([boxes[i] for i in sorted(boxes)], dtype=np.float64).reshape(-1, 4)
+
+    last = None
     with _reading(path, "map snapshots", error), open(regular_file(path, error), "rb") as f:
         for _, _, message in make_reader(f).iter_messages(topics=[MAP_TOPIC]):
             t = message.log_time
+            if last is not None and pending and pending[-1] < t:
+                snapshot = (last, current())
+                while pending and pending[-1] < t:
+                    chosen[pending.pop()] = snapshot
+            replace, deleted, ids, added = cdr.decode_box_markers(message.data)
+            if replace:
+                boxes.clear()
+            for i in deleted.tolist():
+                boxes.pop(i, None)
+            boxes.update(zip(ids.tolist(), map(tuple, added.tolist()), strict=True))
             if wanted is None:
-                chosen[t] = (t, message.data)
-                continue
-            for stamp in wanted:
-                best = chosen.get(stamp)
-                if best is None or best[0] <= t <= stamp:
-                    chosen[stamp] = (t, message.data)
-        return {stamp: cdr.triangle_boxes(cdr.decode_triangle_points(data))
-                for stamp, (_, data) in chosen.items()}
+                chosen[t] = (t, current())
+            elif last is None:  # stamps before the first snapshot get the first
+                while pending and pending[-1] < t:
+                    chosen[pending.pop()] = (t, current())
+            last = t
+        if last is not None and pending:
+            snapshot = (last, current())
+            while pending:
+                chosen[pending.pop()] = snapshot
+    return chosen

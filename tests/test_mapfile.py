@@ -13,7 +13,7 @@ from hypothesis.extra.numpy import arrays
 
 from pafart_tools import LogError
 from pafart_tools.logio import codecs
-from pafart_tools.mapfile import MAP_TOPIC, MapWriter, read_snapshots
+from pafart_tools.mapfile import KEYFRAME_AFTER, MAP_TOPIC, MapWriter, read_snapshots, snapshot_at
 
 finite = st.floats(-1e4, 1e4, allow_nan=False)
 
@@ -31,6 +31,10 @@ def test_vertex_encodings_read_back_exactly(raw: np.ndarray) -> None:
     assert np.array_equal(codecs.outline_boxes(codecs.box_outlines(boxes)), boxes)
 
 
+def _rows(boxes: np.ndarray) -> list[tuple]:
+    return sorted(map(tuple, boxes.tolist()))
+
+
 def test_snapshots_round_trip_and_pick_the_last_before(tmp_path: Path) -> None:
     rng = np.random.default_rng(4)
     written = {t: _boxes(rng.uniform(-5, 5, (n, 4))) for t, n in ((10, 3), (20, 0), (30, 7))}
@@ -41,27 +45,95 @@ def test_snapshots_round_trip_and_pick_the_last_before(tmp_path: Path) -> None:
     every = read_snapshots(tmp_path / "map.mcap")
     assert list(every) == [10, 20, 30]
     for t, boxes in written.items():
-        assert np.array_equal(every[t], boxes)
+        assert _rows(every[t]) == _rows(boxes)
     picked = read_snapshots(tmp_path / "map.mcap", [5, 10, 29, 10**12])
-    assert np.array_equal(picked[5], written[10])  # before the first: the first
-    assert np.array_equal(picked[29], written[20]) and picked[29].shape == (0, 4)
-    assert np.array_equal(picked[10**12], written[30])
+    assert _rows(picked[5]) == _rows(written[10])  # before the first: the first
+    assert picked[29].shape == (0, 4)
+    assert _rows(picked[10**12]) == _rows(written[30])
+    assert snapshot_at(tmp_path / "map.mcap", 25)[0] == 20
+    assert snapshot_at(tmp_path / "map.mcap")[0] == 30
+
+
+def _foxglove(path: Path) -> dict[int, dict[int, tuple]]:
+    """What a viewer draws after each message: the MarkerArrays decoded by rosbags and applied
+    as ROS says (DELETEALL clears, DELETE removes an id, ADD sets one), not by our reader."""
+    from mcap.reader import make_reader
+
+    drawn: dict[int, tuple] = {}
+    states = {}
+    with open(path, "rb") as f:
+        for schema, _, message in make_reader(f).iter_messages(topics=[MAP_TOPIC]):
+            for m in codecs.typestore().deserialize_cdr(message.data, schema.name).markers:
+                assert m.header.frame_id == "map" and m.ns == "fars"
+                if m.action == 3:
+                    drawn.clear()
+                elif m.action == 2:
+                    del drawn[m.id]  # only ids that are drawn are deleted
+                else:
+                    assert m.action == 0 and m.type == codecs.TRIANGLE_LIST
+                    points = np.array([(p.x, p.y, p.z) for p in m.points])
+                    assert np.array_equal(codecs.box_triangles(codecs.triangle_boxes(points),
+                                                               0.01), points)
+                    drawn[m.id] = tuple(codecs.triangle_boxes(points)[0])
+            states[message.log_time] = dict(drawn)
+    return states
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 40), pool=st.integers(1, 12))
+def test_deltas_and_keyframes_replay_every_snapshot(tmp_path_factory, seed: int, steps: int,
+                                                    pool: int) -> None:
+    """Maps that keep, lose, regain and duplicate boxes: every snapshot reads back (ours and a
+    viewer's reading alike), and once enough has changed a keyframe is written."""
+    rng = np.random.default_rng(seed)
+    candidates = _boxes(rng.uniform(-5, 5, (pool, 4)))
+    path = tmp_path_factory.mktemp("deltas") / "map.mcap"
+    writer = MapWriter(path)
+    written = {}
+    for t in range(1, steps + 1):
+        written[t] = candidates[rng.integers(0, pool, rng.integers(0, 2 * pool))]
+        writer.snapshot(t, written[t])
+    writer.close()
+    every = read_snapshots(path)
+    drawn = _foxglove(path)
+    for t, boxes in written.items():
+        assert _rows(every[t]) == _rows(boxes)
+        assert sorted(drawn[t].values()) == _rows(boxes)
+        assert np.array_equal(every[t], np.array([drawn[t][i] for i in sorted(drawn[t])]
+                                                 ).reshape(-1, 4))
+
+
+def test_a_box_keeps_its_id_and_deltas_stay_small(tmp_path: Path) -> None:
+    """A growing map of unchanged boxes writes each box once, plus the keyframes."""
+    rng = np.random.default_rng(1)
+    boxes = _boxes(rng.uniform(-5, 5, (400, 4)))
+    path = tmp_path / "map.mcap"
+    writer = MapWriter(path)
+    for t in range(1, 401):
+        writer.snapshot(t, boxes[:t])
+    writer.close()
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        markers = [codecs.decode_box_markers(m.data) for _, _, m in
+                   make_reader(f).iter_messages(topics=[MAP_TOPIC])]
+    keyframes = [k for k, (replace, *_) in enumerate(markers) if replace]
+    written = sum(len(ids) + len(deleted) for _, deleted, ids, _ in markers)
+    assert keyframes[0] == 0 and len(keyframes) < 10  # sizes 1, 5, 25, 125: geometric
+    assert written < 400 * (1 + 2 / KEYFRAME_AFTER)
+    assert all(len(deleted) == 0 for _, deleted, _, _ in markers)
+    last = read_snapshots(path, [400])[400]
+    assert np.array_equal(last, boxes)  # ids in the order the boxes came
 
 
 def test_foxglove_sees_the_same_boxes(tmp_path: Path) -> None:
-    from mcap.reader import make_reader
-
     boxes = np.array([[0.0, 0.0, 1.0, 2.0], [3.0, -1.0, 3.5, 0.5]])
     writer = MapWriter(tmp_path / "map.mcap")
     writer.snapshot(7, boxes)
+    writer.snapshot(8, boxes[1:])
     writer.close()
-    with open(tmp_path / "map.mcap", "rb") as f:
-        [(schema, _, message)] = list(make_reader(f).iter_messages(topics=[MAP_TOPIC]))
-    decoded = codecs.typestore().deserialize_cdr(message.data, schema.name)
-    marker = decoded.markers[0]
-    assert marker.type == codecs.TRIANGLE_LIST and marker.header.frame_id == "map"
-    points = np.array([(p.x, p.y, p.z) for p in marker.points])
-    assert np.array_equal(codecs.triangle_boxes(points), boxes)
+    drawn = _foxglove(tmp_path / "map.mcap")
+    assert drawn == {7: {0: tuple(boxes[0]), 1: tuple(boxes[1])}, 8: {1: tuple(boxes[1])}}
 
 
 def test_a_damaged_map_is_one_error(tmp_path: Path) -> None:
@@ -74,3 +146,28 @@ def test_a_damaged_map_is_one_error(tmp_path: Path) -> None:
     path.write_bytes(bytes(data))
     with pytest.raises(LogError, match=r"map\.mcap: damaged map snapshots"):
         read_snapshots(path)
+
+
+_name = st.text(st.characters(min_codepoint=33, max_codepoint=126), max_size=12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(0, 12), st.just(4)), elements=finite),
+       st.lists(st.integers(0, 2**31 - 1), max_size=12), st.booleans(), _name, _name,
+       st.integers(0, 2**40))
+def test_box_markers_are_valid_cdr_and_read_back_exactly(raw, deleted, replace, frame, ns,
+                                                         stamp) -> None:
+    """Every alignment the names and counts can give: rosbags reads the message and writes it
+    back byte for byte, and our decoder gets the exact boxes, ids and deletions."""
+    boxes = _boxes(raw)
+    ids = np.arange(len(boxes)) * 7 + 3
+    data = codecs.encode_box_markers(stamp, frame, ns, ids, boxes, (0.1, 0.2, 0.3, 0.4), 0.01,
+                                     np.array(deleted), replace)
+    ts = codecs.typestore()
+    message = ts.deserialize_cdr(data, "visualization_msgs/msg/MarkerArray")
+    assert ts.serialize_cdr(message, "visualization_msgs/msg/MarkerArray") == data
+    assert [m.action for m in message.markers] == [3] * replace + [2] * len(deleted) + \
+        [0] * len(boxes)
+    got_replace, got_deleted, got_ids, got_boxes = codecs.decode_box_markers(data)
+    assert got_replace == replace and got_deleted.tolist() == deleted
+    assert got_ids.tolist() == ids.tolist() and np.array_equal(got_boxes, boxes)

@@ -14,6 +14,7 @@ from conftest import PAPER, SCENARIOS
 
 from cli.main import cli
 from pafart_tools.bundle import BUNDLE_FILES, TIMING_KEYS, read_bundle
+from pafart_tools.mapfile import read_snapshots
 from pafart_tools.metrics import false_occupied_area
 from pafart_tools.record import record
 from pafart_tools.replay import replay
@@ -64,7 +65,7 @@ def test_false_area_below_5_percent_of_fartna(paper_runs, name: str) -> None:
 def test_pafartna_keeps_only_what_fartna_keeps_away_from_removed_objects(paper_runs,
                                                                          name: str) -> None:
     """Of FARTNA's false area, pafartna keeps only the part its removed objects did not make."""
-    from pafart_tools.mapfile import read_snapshots
+
 
     fa = paper_runs[name, "fartna"]
     fars = read_snapshots(fa.path / "map.mcap", [2**62])[2**62]
@@ -121,7 +122,7 @@ def test_summary_equals_shapely_on_the_final_map(paper_runs, model: str) -> None
     """The summary's final false area, recomputed from the bundle's last map snapshot and the
     log's world at its end with shapely, not with the code that wrote it."""
     from pafart_tools.logio import open_log
-    from pafart_tools.mapfile import read_snapshots
+
 
     run = paper_runs["exp2-object-removed", model]
     bundle = read_bundle(run.path)
@@ -184,10 +185,11 @@ def test_map_mcap_holds_the_fars(smoke_log: Path, tmp_path: Path) -> None:
         for key, value in row.items():
             assert sent[key] == (None if isinstance(value, float) and math.isnan(value)
                                  else value), key
-    messages = [(t, m) for t, m in messages if t == "/map/fars"]
-    last = codecs.typestore().deserialize_cdr(messages[-1][1].data,
-                                              "visualization_msgs/msg/MarkerArray")
-    assert len(last.markers[0].points) == 6 * run.summary["n_categories"]
+    first = codecs.typestore().deserialize_cdr(
+        next(m for t, m in messages if t == "/map/fars").data, "visualization_msgs/msg/MarkerArray")
+    assert first.markers[0].action == 3  # a keyframe: DELETEALL, then a CUBE per box
+    assert len(read_snapshots(run.path / "map.mcap", [2**62])[2**62]) == \
+        run.summary["n_categories"]
 
 
 @pytest.mark.parametrize(("model", "name", "value"), [

@@ -22,11 +22,13 @@ from ..types import Pose2D, Scan
 __all__ = [
     "box_outlines",
     "box_triangles",
+    "decode_box_markers",
     "decode_laser_scan",
     "decode_occupancy_grid",
     "decode_odometry_pose",
     "decode_pose_stamped",
     "decode_triangle_points",
+    "encode_box_markers",
     "encode_cube_markers",
     "encode_laser_scan",
     "encode_laser_scans",
@@ -384,11 +386,11 @@ def encode_triangle_marker(stamp_ns: int, frame_id: str, ns: str, marker_id: int
     return _HEADER + bytes(w.buf)
 
 
-CUBE, DELETEALL = 1, 3
+CUBE, ADD, DELETE, DELETEALL = 1, 0, 2, 3
 
 
-def _marker(w: _Cdr, stamp_ns: int, frame_id: str, ns: str, action: int,
-            rgba: tuple[float, float, float, float], height: float) -> dict[str, int]:
+def _cube(w: _Cdr, stamp_ns: int, frame_id: str, ns: str, action: int,
+          rgba: tuple[float, float, float, float], height: float) -> dict[str, int]:
     """One CUBE marker at the origin; the offsets (in ``w.buf``) of its id, position x, y and
     scale x, y, for filling in."""
     at = _marker_head(w, stamp_ns, frame_id, ns, 0, CUBE, action, (0.0, 0.0, height / 2),
@@ -398,68 +400,209 @@ def _marker(w: _Cdr, stamp_ns: int, frame_id: str, ns: str, action: int,
     return at
 
 
+def _flat_box(w: _Cdr, stamp_ns: int, frame_id: str, ns: str, action: int,
+              rgba: tuple[float, float, float, float], z: float) -> dict[str, int]:
+    """One TRIANGLE_LIST marker of one box (two triangles, vertices in ``_TRIANGLES`` order,
+    none for a DELETE); the offsets of its id and of each vertex's x and y ("v0x" ...)."""
+    at = _marker_head(w, stamp_ns, frame_id, ns, 0, TRIANGLE_LIST, action, (0.0, 0.0, 0.0),
+                      (1.0, 1.0, 1.0), rgba)
+    count = len(_TRIANGLES) if action == ADD else 0
+    w.pack("I", count)
+    if count:
+        w.align(8)
+        for k in range(count):
+            at[f"v{k}x"], at[f"v{k}y"] = len(w.buf), len(w.buf) + 8
+            w.buf += struct.pack("<3d", 0.0, 0.0, z)
+    _marker_tail(w, stamp_ns, frame_id, "")
+    return at
+
+
+def _copies(phase: int, write, fields: dict[str, np.ndarray]) -> bytes:
+    """len(values) markers in a row, the first at ``phase`` (its offset mod 8), each ``write``'s
+    template with the given fields filled in by numpy (40× faster than writing each: 2.8
+    against 112 ms for 2,000 boxes here).
+
+    A marker's alignment depends on where it starts, so there is one template per phase the
+    markers start at (one or two: every field is 4-aligned); the trailing padding of the last
+    marker is left off.
+    """
+    count = len(next(iter(fields.values())))
+    templates: dict[int, tuple[np.ndarray, dict[str, int], int]] = {}
+    for p in (phase, (phase + 4) % 8):
+        one = _Cdr()
+        one.buf += b"\x00" * p
+        at = write(one)
+        pad = -len(one.buf) % 4  # to where the next marker's header starts
+        one.align(4)
+        templates[p] = (np.frombuffer(bytes(one.buf[p:]), np.uint8),
+                        {name: where - p for name, where in at.items()}, pad)
+    lengths = {p: len(t[0]) for p, t in templates.items()}
+    kinds = np.empty(count, dtype=np.int64)
+    starts = np.empty(count, dtype=np.int64)
+    total, p = 0, phase
+    for k in range(count):
+        kinds[k], starts[k] = p, total
+        total += lengths[p]
+        p = (p + lengths[p]) % 8
+    body = np.zeros(total, dtype=np.uint8)
+    for p, (template, at, _) in templates.items():
+        rows = np.flatnonzero(kinds == p)
+        if not len(rows):
+            continue
+        block = np.tile(template, (len(rows), 1))
+        for name, values in fields.items():
+            raw = values[rows].astype(values.dtype.newbyteorder("<")).view(np.uint8).reshape(
+                len(rows), values.dtype.itemsize)
+            block[:, at[name]:at[name] + raw.shape[1]] = raw
+        body[starts[rows, None] + np.arange(len(template))] = block
+    return body[: total - templates[int(kinds[-1])][2]].tobytes()
+
+
+def _marker_array(heads: list, groups: list[tuple]) -> bytes:
+    """A MarkerArray of the markers ``heads`` writes one by one, then of each group
+    (write, fields) filled in by :func:`_copies`."""
+    w = _Cdr()
+    w.pack("I", len(heads) + sum(len(next(iter(f.values()))) for _, f in groups))
+    for write in heads:
+        write(w)
+    parts = [bytes(w.buf)]
+    for write, fields in groups:
+        if not len(next(iter(fields.values()))):
+            continue
+        end = sum(map(len, parts))
+        parts.append(b"\x00" * (-end % 4))  # a marker's header is 4-aligned
+        parts.append(_copies((end + len(parts[-1])) % 8, write, fields))
+    return _HEADER + b"".join(parts)
+
+
 def encode_cube_markers(stamp_ns: int, frame_id: str, ns: str, rects: np.ndarray,
                         rgba: tuple[float, float, float, float], height: float) -> bytes:
     """A MarkerArray that replaces everything drawn before (a DELETEALL marker first) by one
-    CUBE per box, id = its row in ``rects``: a map a viewer can pick apart box by box.
-
-    Every CUBE marker has the same layout (its length is a multiple of 8 whatever the frame id
-    and ns: the padding of its strings makes up for theirs), so one is written and the rest
-    are copies with their id, centre and size filled in by numpy (40× faster than writing
-    each: 2.8 against 112 ms for 2,000 boxes here).
-    """
+    CUBE per box, id = its row in ``rects``: a map a viewer can pick apart box by box."""
     rects = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
-    w = _Cdr()
-    w.pack("I", len(rects) + 1)
-    _marker(w, stamp_ns, frame_id, ns, DELETEALL, rgba, height)
-    start = len(w.buf)
-    at = _marker(w, stamp_ns, frame_id, ns, 0, rgba, height)
-    body = np.tile(np.frombuffer(bytes(w.buf[start:]), np.uint8), (len(rects), 1))
-    fields = {"id": np.arange(len(rects), dtype="<i4"),
-              "x": (rects[:, 0] + rects[:, 2]) / 2, "y": (rects[:, 1] + rects[:, 3]) / 2,
-              "sx": rects[:, 2] - rects[:, 0], "sy": rects[:, 3] - rects[:, 1]}
-    for name, values in fields.items():
-        raw = values.astype(values.dtype.newbyteorder("<")).view(np.uint8).reshape(
-            len(rects), values.dtype.itemsize)
-        body[:, at[name] - start:at[name] - start + raw.shape[1]] = raw
-    return _HEADER + bytes(w.buf[:start]) + body.tobytes()
+    return _marker_array(
+        [lambda w: _cube(w, stamp_ns, frame_id, ns, DELETEALL, rgba, height)],
+        [(lambda w: _cube(w, stamp_ns, frame_id, ns, ADD, rgba, height), {
+            "id": np.arange(len(rects), dtype="<i4"),
+            "x": (rects[:, 0] + rects[:, 2]) / 2, "y": (rects[:, 1] + rects[:, 3]) / 2,
+            "sx": rects[:, 2] - rects[:, 0], "sy": rects[:, 3] - rects[:, 1]})])
+
+
+def encode_box_markers(stamp_ns: int, frame_id: str, ns: str, ids: np.ndarray,
+                       rects: np.ndarray, rgba: tuple[float, float, float, float], z: float,
+                       deleted: np.ndarray | None = None, replace: bool = False) -> bytes:
+    """A MarkerArray of flat boxes at height z, one TRIANGLE_LIST marker per box with its own
+    id, as a change to what a viewer already draws: first a DELETEALL when ``replace``, then a
+    DELETE for each of ``deleted``, then an ADD (which replaces a marker of the same id) for
+    each box. Vertices hold the corners exactly (vertex 0 is (x0, y0), vertex 2 (x1, y1)), and
+    two triangles compress to half the bytes of a CUBE with exact corners beside it."""
+    rects = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
+    deleted = np.asarray([] if deleted is None else deleted, dtype="<i4").reshape(-1)
+    vertices = {}
+    for k, (ix, iy) in enumerate(_TRIANGLES):
+        vertices[f"v{k}x"], vertices[f"v{k}y"] = rects[:, ix], rects[:, iy]
+    return _marker_array(
+        [lambda w: _flat_box(w, stamp_ns, frame_id, ns, DELETEALL, rgba, z)] if replace else [],
+        [(lambda w: _flat_box(w, stamp_ns, frame_id, ns, DELETE, rgba, z), {"id": deleted}),
+         (lambda w: _flat_box(w, stamp_ns, frame_id, ns, ADD, rgba, z),
+          {"id": np.asarray(ids, dtype="<i4").reshape(-1), **vertices})])
+
+
+class _MarkerReader:
+    """Walks the Markers of a MarkerArray field by field (CDR alignment from the data's
+    start), without building one Python object per point."""
+
+    def __init__(self, data: bytes | memoryview) -> None:
+        self.buf = memoryview(data)[4:]
+        self.at = 0
+
+    def align(self, n: int) -> None:
+        self.at += -self.at % n
+
+    def u32(self) -> int:
+        self.align(4)
+        (value,) = struct.unpack_from("<I", self.buf, self.at)
+        self.at += 4
+        return value
+
+    def skip(self, n: int) -> None:
+        self.at += n  # a method: ``self.at += self.u32()`` would add to the offset before it
+
+    def skip_string(self) -> None:
+        self.skip(self.u32())
+
+    def head(self) -> tuple[int, int, int]:
+        """A marker's fields up to its points: (id, type, action)."""
+        self.align(4)
+        self.at += 8  # header stamp
+        self.skip_string()  # frame_id
+        self.skip_string()  # ns
+        self.align(4)
+        found = struct.unpack_from("<iii", self.buf, self.at)
+        self.at += 12
+        self.align(8)
+        self.at += 7 * 8 + 3 * 8  # pose, scale
+        self.align(4)
+        self.at += 4 * 4 + 8 + 1  # color, lifetime, frame_locked
+        return found
+
+    def points(self) -> np.ndarray:
+        n = self.u32()
+        if n:
+            self.align(8)
+        points = np.frombuffer(self.buf, dtype="<f8", count=3 * n, offset=self.at)
+        self.at += 24 * n
+        return points.reshape(n, 3)
+
+    def tail(self) -> None:
+        """A marker's fields after its points."""
+        self.skip(16 * self.u32())  # colors
+        self.skip_string()  # texture_resource
+        self.align(4)
+        self.at += 8  # texture: header stamp
+        self.skip_string()  # its frame_id
+        self.skip_string()  # format
+        self.skip(self.u32())  # data
+        self.skip(8 * self.u32())  # uv_coordinates
+        self.skip_string()  # text
+        self.skip_string()  # mesh_resource
+        self.skip_string()  # mesh_file.filename
+        self.skip(self.u32())  # mesh_file.data
+        self.at += 1  # mesh_use_embedded_materials
+
+
+def decode_box_markers(data: bytes | memoryview) -> tuple[bool, np.ndarray, np.ndarray,
+                                                           np.ndarray]:
+    """What :func:`encode_box_markers` wrote: (replace, deleted ids, added ids, added (n, 4)
+    exact boxes from each ADD marker's vertices 0 and 2)."""
+    reader = _MarkerReader(data)
+    replace, deleted, ids, boxes = False, [], [], []
+    for _ in range(reader.u32()):
+        marker_id, _, action = reader.head()
+        points = reader.points()
+        if action == DELETEALL:
+            replace, deleted, ids, boxes = True, [], [], []
+        elif action == DELETE:
+            deleted.append(marker_id)
+        elif action == ADD and len(points) == len(_TRIANGLES):
+            ids.append(marker_id)
+            boxes.append((points[0, 0], points[0, 1], points[2, 0], points[2, 1]))
+        else:
+            raise ValueError(f"marker {marker_id}: action {action} with {len(points)} points "
+                             "is not a box")
+        reader.tail()
+    return (replace, np.asarray(deleted, dtype=np.int64), np.asarray(ids, dtype=np.int64),
+            np.asarray(boxes, dtype=np.float64).reshape(-1, 4))
 
 
 def decode_triangle_points(data: bytes | memoryview) -> np.ndarray:
     """The first marker's points of a MarkerArray as an (n, 3) array, without building one
     Python object per point (a grid map has tens of thousands)."""
-    buf = memoryview(data)[4:]
-    at = 0
-
-    def align(n: int) -> None:
-        nonlocal at
-        at += -at % n
-
-    def skip_string() -> None:
-        nonlocal at
-        align(4)
-        (size,) = struct.unpack_from("<I", buf, at)
-        at += 4 + size
-
-    align(4)
-    (count,) = struct.unpack_from("<I", buf, at)
-    if count == 0:
+    reader = _MarkerReader(data)
+    if reader.u32() == 0:
         return np.empty((0, 3))
-    at += 4 + 8  # marker count; header stamp
-    skip_string()  # frame_id
-    skip_string()  # ns
-    align(4)
-    at += 12  # id, type, action
-    align(8)
-    at += 7 * 8 + 3 * 8  # pose, scale
-    align(4)
-    at += 4 * 4 + 8 + 1  # color, lifetime, frame_locked
-    align(4)
-    (n,) = struct.unpack_from("<I", buf, at)
-    at += 4
-    if n:
-        align(8)
-    return np.frombuffer(buf, dtype="<f8", count=3 * n, offset=at).reshape(n, 3)
+    reader.head()
+    return reader.points()
 
 
 # Which corner each vertex of a box is: (x index, y index) into (x0, y0, x1, y1). Both orders
