@@ -29,16 +29,30 @@ from numba import njit
 __all__ = ["PAFARTNA"]
 
 _GRID_MAX_CELLS_PER_AXIS = 1024
-# A cell's side as a multiple of D: a point examines the categories whose reach box overlaps
-# its cell, so smaller cells examine fewer (bench/bench_fart.py, cand/pt) but file each
-# category in more of them.
-_CELL_PER_D = 1.0
+# A cell's side is D, or up to 2D where a grid of side D would not fit this many cells (in
+# cache: 12 bytes each). A point examines the categories whose reach box overlaps its cell, so
+# smaller cells examine fewer (bench/bench_fart.py, cand/pt) but file each category in more
+# of them, and a grid that misses the cache costs a miss per point: at rho 0.999 (D = 0.002,
+# 500² cells of side D) cells of 2D learnt 1.3× faster on both wall streams, at 0.99 (50²)
+# they were no faster.
+_GRID_CACHED_CELLS = 64 * 1024
 # Added to every reach: float rounding in |I ∧ w_j| (~1e-16) can never let a point pass
 # vigilance outside a reach box this much wider.
 _REACH_SLACK = 1e-9
 # Slots a cell's bucket starts with when it is first written; a full bucket moves to the end of
 # the pool with twice as many.
 _BUCKET_MIN = 4
+
+
+def _grid_cells(max_size: float, axes: int) -> int:
+    """Cells per axis of the candidate grid: of side D = ``max_size``, widened up to 2D so
+    that the grid holds at most _GRID_CACHED_CELLS cells, and at most
+    _GRID_MAX_CELLS_PER_AXIS of them."""
+    if max_size * _GRID_MAX_CELLS_PER_AXIS <= 1.0:
+        return _GRID_MAX_CELLS_PER_AXIS
+    at_d = 1.0 / max_size
+    widen = min(max((at_d**axes / _GRID_CACHED_CELLS) ** (1.0 / axes), 1.0), 2.0)
+    return min(max(int(at_d / widen), 1), _GRID_MAX_CELLS_PER_AXIS)
 
 
 # --------------------------------------------------------------------------------------------
@@ -342,9 +356,7 @@ class PAFARTNA:
         self._w = np.ones((capacity, 2 * self.dim))
         self._wnorm = np.zeros(capacity)
         self._n = 0
-        side = self.max_size * _CELL_PER_D
-        cells = _GRID_MAX_CELLS_PER_AXIS if side <= 1.0 / _GRID_MAX_CELLS_PER_AXIS \
-            else max(int(1.0 / side), 1)
+        cells = _grid_cells(self.max_size, 2 if self.dim > 1 else 1)
         self._gx = cells
         self._gy = cells if self.dim > 1 else 1
         # A reach box is at most 2(D + slack) wide on an axis (D − |R_j| on each side of R_j),
