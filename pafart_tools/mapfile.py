@@ -45,15 +45,19 @@ _Z = 0.01  # a hair above the floor, so the map draws over a grid at z = 0
 # boxes: reading any snapshot then decodes at most that many times the map, and the file stays
 # within (1 + 1/KEYFRAME_AFTER) of the changes themselves.
 KEYFRAME_AFTER = 4
+_CHUNK_BYTES = 16 << 20
 
 
 class MapWriter:
     """Write snapshots into ``path`` (a partial file until ``close``; ``abort`` removes it)."""
 
     def __init__(self, path: str | Path) -> None:
-        # zstd: a snapshot of the whole map repeats the last one's boxes and cells, and zstd
-        # takes 3× fewer bytes than lz4 for it (an Intel-lab grid: 12 against 36 KB) in 1 ms
-        self.writer = LogWriter(Path(path), {"source": "replay"}, compression="zstd").open()
+        # zstd, in chunks of 16 MB: a grid repeats most of the last one, and zstd finds that
+        # only within a chunk. The Intel lab's 887 grids (620 KB each, 550 MB) took 6.3 MB in
+        # chunks of 1 MB, 1.96 MB in 8 MB and 1.66 MB in 16 MB, compressed as fast (0.3 s);
+        # reading one grid back then decompresses 16 MB (about 25 ms).
+        self.writer = LogWriter(Path(path), {"source": "replay"}, compression="zstd",
+                                chunk_size=_CHUNK_BYTES).open()
         self._metrics_channel: int | None = None
         self._stamps: list[int] = []  # of the snapshots, for the metrics written at the end
         self._ids: dict[bytes, list[int]] = {}  # a box's exact bytes -> the ids of its copies

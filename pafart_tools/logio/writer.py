@@ -51,7 +51,7 @@ class LogWriter:
     def __init__(self, path: str | Path, metadata: dict[str, Any] | None, *, overwrite: bool = True,
                  laser_mount: Pose2D = _NO_OFFSET, frames: c.Frames = c.Frames(),  # noqa: B008
                  compression: str = "lz4", recording: str | Path | None = None,
-                 engine: str = "mcap") -> None:
+                 engine: str = "mcap", chunk_size: int = 1 << 20) -> None:
         if engine not in ("mcap", "sdk"):
             raise ValueError(f"engine must be mcap or sdk, got {engine!r}")
         self.path = Path(path)
@@ -62,6 +62,7 @@ class LogWriter:
         self._overwrite = overwrite
         self._mount = laser_mount
         self._compression = compression  # "lz4" (fast, the logs) or "zstd" (small)
+        self._chunk_size = chunk_size  # bytes of messages per chunk, before compression
         self._file = None
         self._tmp: Path | None = None
         self._writer = None
@@ -99,8 +100,8 @@ class LogWriter:
             if self._engine == "sdk" and not isinstance(self._file, _Unseekable):
                 self._writer = _SdkWriter(self._file, self._compression)
             else:
-                self._writer = Writer(self._file, compression=CompressionType[
-                    self._compression.upper()])
+                self._writer = Writer(self._file, chunk_size=self._chunk_size,
+                                      compression=CompressionType[self._compression.upper()])
             self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")
             if self._metadata is not None:  # None: the caller copies a log's own record
                 self.update_metadata(self._metadata)
