@@ -446,10 +446,10 @@ def test_points_on_the_edge_of_fart_space_are_kept_and_outside_counted() -> None
     from pafart_tools.perception import _to_unit
 
     points = np.array([[0.0, 0.0], [2.0, 2.0], [1.0, 0.5], [-1e-9, 0.5], [0.5, 2.0 + 1e-9],
-                       [0.5, 0.5]])
+                       [0.5, 0.5], [2.0 + 1e-9, 0.5], [0.5, -1e-9]])  # out past each side
     inside, dropped = _to_unit(points, 0.0, 0.0, 0.5)
     assert np.array_equal(inside, [[0.0, 0.0], [1.0, 1.0], [0.5, 0.25], [0.25, 0.25]])
-    assert dropped == 2
+    assert dropped == 4
 
 
 def test_a_scan_of_two_beams_is_too_sparse_to_filter() -> None:
