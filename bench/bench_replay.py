@@ -1,6 +1,7 @@
 """Replay speed: a 10 Hz log of 360-beam scans through each model, metrics at 1 s included.
 
     python bench/bench_replay.py [--repeat 1 3] [--models pafartna fartna grid] [--stages]
+                                 [--scale [RINGS ...]]
 
 The log is Experiment 2's world and routes with a 360° laser of 360 beams and 4 m range (its
 second trial driven again, so that the log is about --repeat times as long). Each replay runs
@@ -8,6 +9,10 @@ in a fresh subprocess so that its peak memory is its own: peak RSS should not gr
 log's length. ``--stages`` also splits one pafartna replay into its stages, per scan: reading
 the log, mapping, filing the true surface points, the 1 s evaluations, and map.mcap's
 OccupancyGrid (beams traced per scan, a grid per evaluation: a replay with and without it).
+``--scale`` times pafartna's mapping and its 1 s evaluations per scan of the same
+log after the map has first learnt rings of walls in a survey area beside the world (3 m
+rings, 12 m apart, out of the 4 m laser's reach): per-scan cost against the FARs a scan
+cannot reach.
 """
 
 from __future__ import annotations
@@ -107,6 +112,79 @@ print(json.dumps({"read": best(read) / n, "mapping": best(mapping) / n,
 """
 
 
+SCALE = """
+import json, math, sys, time
+import numpy as np
+from pafart_tools.logio import open_log
+from pafart_tools.metrics import GroundTruth, beam_metrics, map_metrics
+from pafart_tools.models import create_model
+from pafart_tools.perception import sensor_pose
+from pafart_tools.types import Pose2D, Scan, Step, WorldUpdate
+log, rings = sys.argv[1], int(sys.argv[2])
+with open_log(log) as reader:
+    records = list(reader.records())
+    x0, y0, x1, y1 = reader.metadata["world_bounds"]
+    mount = Pose2D(*(reader.metadata.get("laser") or {}).get("mount", (0.0, 0.0, 0.0)))
+steps = [r for r in records if isinstance(r, Step)]
+# The map first learns rings of walls in a survey area beside the world, out of the laser's
+# reach from anywhere in it: a map that holds N FARs of which the scans see only their own.
+side = max(1, math.ceil(math.sqrt(rings)))
+pitch = 12.0
+bounds = (x0, y0, x1 + 10.0 + side * pitch, max(y1, y0 + side * pitch))
+learner = create_model("pafartna", bounds, laser_mount=mount)
+template = steps[0].laser
+for k in range(rings):
+    pose = Pose2D(x1 + 10.0 + (k % side + 0.5) * pitch, y0 + (k // side + 0.5) * pitch, 0.0)
+    ring = template._replace(ranges_m=np.full(len(template.ranges_m), 1.5))
+    learner.update(Step(0, ring, None, pose, pose), pose)
+surveyed = learner.n_categories
+truth = GroundTruth((x0, y0, x1, y1))
+start = time.perf_counter()
+for step in steps:
+    learner.update(step, step.odom)
+mapping = (time.perf_counter() - start) / len(steps)
+# As replay evaluates every 1 s: the map metrics, then the next scan's beam metrics.
+evaluations, t_next, waiting = [], 0, False
+for r in records:
+    if isinstance(r, WorldUpdate):
+        truth.apply(r)
+    elif isinstance(r, Step) and r.laser is not None:
+        truth.observe(r.laser, r.truth)
+        if waiting:
+            start = time.perf_counter()
+            beam_metrics(learner.rects(), r.laser, sensor_pose(r.truth, mount), truth.tol,
+                         learner.perceptual_range)
+            evaluations[-1] += time.perf_counter() - start
+            waiting = False
+        if r.stamp_ns >= t_next:
+            start = time.perf_counter()
+            map_metrics(learner.rects(), truth, 0.25)
+            evaluations.append(time.perf_counter() - start)
+            t_next, waiting = r.stamp_ns + 1_000_000_000, True
+print(json.dumps({"n": learner.n_categories, "surveyed": surveyed, "mapping": mapping,
+                  "evaluation": float(np.mean(evaluations)),
+                  "evaluations_per_scan": sum(evaluations) / len(steps)}))
+"""
+
+
+def _scale(log: Path, sizes: list[int]) -> None:
+    """Per-scan cost against the size of the map, for the FARs the scans cannot reach."""
+    print("\npafartna by map size: the log's scans after a survey of rings of walls beside the "
+          "world\n(us per scan; 'evaluation': one 1 s evaluation, map and beam metrics; "
+          "'eval/scan': them all per scan)")
+    header = (f"{'N':>7} {'surveyed':>9} {'mapping':>9} {'evaluation':>11} {'eval/scan':>10} "
+              f"{'sum':>8}")
+    print(header)
+    print("-" * len(header))
+    for rings in sizes:
+        out = subprocess.run([sys.executable, "-c", SCALE, str(log), str(rings)],
+                             capture_output=True, text=True, check=True)
+        s = json.loads(out.stdout.strip().splitlines()[-1])
+        print(f"{s['n']:>7} {s['surveyed']:>9} {s['mapping'] * 1e6:>9.1f} "
+              f"{s['evaluation'] * 1e6:>11.1f} {s['evaluations_per_scan'] * 1e6:>10.1f} "
+              f"{(s['mapping'] + s['evaluations_per_scan']) * 1e6:>8.1f}")
+
+
 def _stages(log: Path, out: Path) -> None:
     result = subprocess.run([sys.executable, "-c", STAGES, str(log), str(out)],
                             capture_output=True, text=True, check=True)
@@ -123,7 +201,13 @@ def main() -> None:
     parser.add_argument("--models", nargs="+", default=["pafartna", "fartna", "grid"])
     parser.add_argument("--stages", action="store_true",
                         help="also time the stages of one pafartna replay")
+    parser.add_argument("--scale", type=int, nargs="*", metavar="RINGS",
+                        help="also time pafartna's per-scan cost after surveying this many "
+                        "rings of walls out of the log's reach (default 0 60 640: N ~ 130, "
+                        "1,300, 13,000)")
     args = parser.parse_args()
+    if args.scale == []:
+        args.scale = [0, 60, 640]
     print(f"# {platform.machine()}, Python {platform.python_version()}; one core, 10 Hz log, "
           "360 beams, 4 m")
     header = (f"{'model':<9} {'scans':>6} {'log s':>6} {'replay s':>8} {'x realtime':>10} "
@@ -146,6 +230,8 @@ def main() -> None:
                       f"{s['n_categories']:>6.0f}")
         if args.stages:
             _stages(Path(tmp) / f"log{args.repeat[0]}.mcap", Path(tmp) / "stages")
+        if args.scale:
+            _scale(Path(tmp) / f"log{args.repeat[0]}.mcap", args.scale)
 
 
 if __name__ == "__main__":
