@@ -42,6 +42,7 @@ _REACH_SLACK = 1e-9
 # Slots a cell's bucket starts with when it is first written; a full bucket moves to the end of
 # the pool with twice as many.
 _BUCKET_MIN = 4
+_NO_MARKS = np.zeros(0, dtype=np.bool_)
 
 
 def _grid_cells(max_size: float, axes: int) -> int:
@@ -194,9 +195,10 @@ def _shrink(j, w, wnorm, m, rho, gx, gy, bucket, pool, span, scratch):
 
 @njit(cache=True)
 def _learn_block(x, w, wnorm, n, rho, alpha, gx, gy, bucket, pool, span, meta, most,
-                 labels, first):
+                 labels, changed, first):
     """Learn rows x[first:] until done, the weights are full or the pool may not hold one more
-    category (filed in at most ``most`` cells); return (rows done, new n)."""
+    category (filed in at most ``most`` cells); return (rows done, new n). ``changed[j]`` is
+    set for a category whose weights learning changed (when ``changed`` is not empty)."""
     m = x.shape[1]
     m2 = 2 * m
     threshold = rho * m
@@ -265,11 +267,15 @@ def _learn_block(x, w, wnorm, n, rho, alpha, gx, gy, bucket, pool, span, meta, m
             _file(best, gy, bucket, pool, span, meta)
         else:
             s = 0.0
+            moved = False
             for k in range(m2):
                 v = _min(inp[k], w[best, k])
+                moved |= v != w[best, k]
                 w[best, k] = v
                 s += v
             wnorm[best] = s
+            if moved and changed.shape[0]:
+                changed[best] = True
             _shrink(best, w, wnorm, m, rho, gx, gy, bucket, pool, span, scratch)
         labels[i] = best
         i += 1
@@ -428,27 +434,36 @@ class PAFARTNA:
         """Present one input x in [0, 1]^M; return the category it became associated with."""
         return int(self.learn_many(self._check_point(x)[None, :])[0])
 
-    def learn_many(self, inputs: np.ndarray, *, check: bool = True) -> np.ndarray:
+    def learn_many(self, inputs: np.ndarray, *, check: bool = True,
+                   changed: np.ndarray | None = None) -> np.ndarray:
         """Present the rows of ``inputs`` in order; result for result the same as ``learn``.
 
         ``check=False`` skips the input validation for callers whose points are already a
         C-contiguous float64 (n, M) array inside [0, 1]^M (the map learner's are).
+        ``changed``: a bool array with a slot for every category there may be after (N plus
+        the inputs); learning sets True each category whose weights it changed after its
+        commitment, so a caller need not compare the whole map before and after.
         """
         x = self._check_points(inputs) if check else inputs
         labels = np.empty(x.shape[0], dtype=np.int64)
+        if changed is not None and (changed.dtype != np.bool_ or
+                                    len(changed) < self._n + x.shape[0]):
+            raise ValueError(f"changed must be a bool array of at least {self._n + x.shape[0]} "
+                             "slots")
+        marks = _NO_MARKS if changed is None else changed
         if self.index:
             done = 0
             while done < x.shape[0]:
                 done, self._n = _learn_block(
                     x, self._w, self._wnorm, self._n, self.rho, self.alpha, self._gx, self._gy,
                     self._bucket, self._pool, self._span, self._meta, self._most,
-                    labels, done,
+                    labels, marks, done,
                 )
                 if done < x.shape[0]:
                     self._make_room()
         else:
             for i in range(x.shape[0]):
-                labels[i] = self._learn_reference(x[i])
+                labels[i] = self._learn_reference(x[i], marks)
         return labels
 
     def _full_search(self, inp: np.ndarray) -> int:
@@ -462,14 +477,17 @@ class PAFARTNA:
         choice = np.where(passes, activity / (self.alpha + self._wnorm[:n]), -1.0)
         return int(np.argmax(choice))
 
-    def _learn_reference(self, x: np.ndarray) -> int:
+    def _learn_reference(self, x: np.ndarray, changed: np.ndarray) -> int:
         """Eqs. (1)–(3): search in order of T, mismatch reset, commit or fast learning."""
         inp = _complement_code(x)
         j = self._full_search(inp)
         if j == -1:
             j = self._append(inp)
         else:
-            self._set(j, np.minimum(inp, self._w[j]))
+            learnt = np.minimum(inp, self._w[j])
+            if len(changed) and (learnt != self._w[j]).any():
+                changed[j] = True
+            self._set(j, learnt)
         return j
 
     # ---- CD operations (Section III) --------------------------------------------------------

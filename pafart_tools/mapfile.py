@@ -198,6 +198,11 @@ def read_snapshots(path: str | Path, stamps: Iterable[int] | None = None,
     return {stamp: boxes for stamp, (_, boxes) in found.items()}
 
 
+def _is_keyframe(data: bytes) -> bool:
+    """Whether a /map/fars message starts with a DELETEALL marker."""
+    return cdr.first_marker_action(data) == cdr.DELETEALL
+
+
 def _snapshots(path: Path, wanted: list[int] | None, error: type[Exception]
                ) -> dict[int, tuple[int, np.ndarray]]:
     """Play the deltas from the start: {wanted stamp (or every stamp): (the stamp of its
@@ -211,7 +216,7 @@ def _snapshots(path: Path, wanted: list[int] | None, error: type[Exception]
     def current() -> np.ndarray:
         return np.array([boxes[i] for i in sorted(boxes)], dtype=np.float64).reshape(-1, 4)
 
-    last = None
+    last, whole = None, False
     with _reading(path, "map snapshots", error), open(regular_file(path, error), "rb") as f:
         for _, _, message in make_reader(f).iter_messages(topics=[MAP_TOPIC]):
             t = message.log_time
@@ -219,7 +224,15 @@ def _snapshots(path: Path, wanted: list[int] | None, error: type[Exception]
                 snapshot = (last, current())
                 while pending and pending[-1] < t:
                     chosen[pending.pop()] = snapshot
-            replace, deleted, ids, added = cdr.decode_box_markers(message.data)
+            # A file whose first message is not a keyframe is of the version before changes:
+            # one TRIANGLE_LIST marker holding the whole map in every message.
+            whole = whole or (last is None and not _is_keyframe(message.data))
+            if whole:
+                rows = cdr.triangle_boxes(cdr.decode_triangle_points(message.data))
+                replace, deleted = True, np.empty(0, dtype=np.int64)
+                ids, added = np.arange(len(rows)), rows
+            else:
+                replace, deleted, ids, added = cdr.decode_box_markers(message.data)
             if replace:
                 boxes.clear()
             for i in deleted.tolist():

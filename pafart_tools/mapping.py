@@ -122,6 +122,21 @@ class MapLearner:
                                        s.origin[1], s.scale)
         return self._rects
 
+    def _patch_rects(self, touched: np.ndarray, n_before: int) -> None:
+        """After learning: the world boxes of the categories it changed or added, computed
+        alone (the same numbers as all of them afresh; a copy, so that a map handed out before
+        stays as it was)."""
+        if self._rects is None:
+            return
+        net, s = self.net, self.scaling
+        w = net.weights
+        rects = np.empty((net.n_categories, 4))
+        rects[:n_before] = self._rects
+        rows = np.concatenate([touched, np.arange(n_before, net.n_categories)])
+        rects[rows] = _world_boxes(np.ascontiguousarray(w[rows]), len(rows), s.origin[0],
+                                   s.origin[1], s.scale)
+        self._rects = rects
+
     @property
     def model_bytes(self) -> int:
         """Memory the map needs: 4 float64 per FAR."""
@@ -159,12 +174,12 @@ class MapLearner:
     def _learn(self, unit_points: np.ndarray) -> list[MapEvent]:
         net = self.net
         n_before = net.n_categories
-        before = net.weights.copy()
-        net.learn_many(unit_points, check=False)
+        changed = np.zeros(n_before + len(unit_points), dtype=bool)
+        net.learn_many(unit_points, check=False, changed=changed)
         self.points_learned += len(unit_points)
-        touched = np.flatnonzero((net.weights[:n_before] != before).any(axis=1))
+        touched = np.flatnonzero(changed[:n_before])
         if len(touched) or net.n_categories > n_before:
-            self._rects = None
+            self._patch_rects(touched, n_before)
         events = []
         if net.n_categories > n_before:
             new = self.rects()[n_before:].tolist()

@@ -145,6 +145,31 @@ def test_indexed_equals_full_search(kind: str, rho: float, alpha: float) -> None
     _assert_same(fast, slow)
 
 
+@settings(max_examples=40, deadline=None)
+@given(rho=st.sampled_from(RHOS), index=st.booleans(), seed=st.integers(0, 2**32 - 1),
+       batches=st.lists(st.integers(1, 60), min_size=1, max_size=6))
+def test_changed_marks_exactly_the_categories_whose_weights_moved(rho: float, index: bool,
+                                                                  seed: int,
+                                                                  batches: list) -> None:
+    """What a caller would find comparing the map before and after, neither more nor less:
+    a category that resonated without growing (the point inside its box) is not marked."""
+    rng = np.random.default_rng(seed)
+    net = PAFARTNA(rho=rho, index=index, capacity=16)
+    for size in batches:
+        x = np.round(rng.random((size, 2)) * 20) / 20  # a lattice: repeats resonate unmoved
+        before = net.weights.copy()
+        changed = np.zeros(net.n_categories + size, dtype=bool)
+        labels = net.learn_many(x, changed=changed)
+        moved = (net.weights[: len(before)] != before).any(axis=1)
+        assert np.array_equal(changed[: len(before)], moved)
+        for j in range(len(before), net.n_categories):  # new: moved from the point it began as
+            first = x[np.flatnonzero(labels == j)[0]]
+            assert changed[j] == (net.weights[j] != np.concatenate([first, 1 - first])).any()
+        assert not changed[net.n_categories:].any()
+    with pytest.raises(ValueError, match="changed must be a bool array"):
+        net.learn_many(np.zeros((3, 2)), changed=np.zeros(net.n_categories, dtype=bool))
+
+
 @pytest.mark.parametrize("rho", [0.5, 0.99])
 def test_signed_zeros_learn_the_full_searchs_bits(rho: float) -> None:
     """−0.0 is a valid coordinate; a min that kept the input's zero where np.minimum keeps the

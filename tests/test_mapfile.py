@@ -171,3 +171,22 @@ def test_box_markers_are_valid_cdr_and_read_back_exactly(raw, deleted, replace, 
     got_replace, got_deleted, got_ids, got_boxes = codecs.decode_box_markers(data)
     assert got_replace == replace and got_deleted.tolist() == deleted
     assert got_ids.tolist() == ids.tolist() and np.array_equal(got_boxes, boxes)
+
+
+def test_a_map_of_the_version_before_changes_still_reads(tmp_path: Path) -> None:
+    """Bundles written before the changes hold one TRIANGLE_LIST marker with the whole map per
+    message: read as they were, box for box in their order."""
+    from pafart_tools.logio import LogWriter
+
+    rng = np.random.default_rng(2)
+    written = {t: _boxes(rng.uniform(-5, 5, (n, 4))) for t, n in ((1, 4), (2, 1), (3, 6))}
+    with LogWriter(tmp_path / "map.mcap", {"source": "replay"}, compression="zstd") as writer:
+        for t, boxes in written.items():
+            writer.write_raw(MAP_TOPIC, "visualization_msgs/msg/MarkerArray", t,
+                             codecs.encode_triangle_marker(t, "map", "fars", 0,
+                                                           codecs.box_triangles(boxes, 0.01),
+                                                           (0.85, 0.2, 0.2, 0.6)))
+    every = read_snapshots(tmp_path / "map.mcap")
+    assert list(every) == [1, 2, 3]
+    for t, boxes in written.items():
+        assert np.array_equal(every[t], boxes)

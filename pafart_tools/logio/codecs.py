@@ -40,6 +40,7 @@ __all__ = [
     "encode_pose_stamped",
     "encode_tf",
     "encode_triangle_marker",
+    "first_marker_action",
     "msgdef",
     "outline_boxes",
     "serialize",
@@ -593,6 +594,14 @@ def decode_box_markers(data: bytes | memoryview) -> tuple[bool, np.ndarray, np.n
         reader.tail()
     return (replace, np.asarray(deleted, dtype=np.int64), np.asarray(ids, dtype=np.int64),
             np.asarray(boxes, dtype=np.float64).reshape(-1, 4))
+
+
+def first_marker_action(data: bytes | memoryview) -> int | None:
+    """The action of a MarkerArray's first marker; None when it has none."""
+    reader = _MarkerReader(data)
+    if reader.u32() == 0:
+        return None
+    return reader.head()[2]
 
 
 def decode_triangle_points(data: bytes | memoryview) -> np.ndarray:
