@@ -399,6 +399,23 @@ def map_metrics(fars: np.ndarray, truth: GroundTruth, gap: float) -> dict[str, f
 
 
 @njit(cache=True)
+def _boxes_within(ox, oy, boxes, limit):
+    """The rows of ``boxes`` whose nearest point lies within ``limit`` of (ox, oy), in order:
+    no beam segment of that length from there can meet the others. The bound is widened by
+    a hair, so rounding can only keep a box too many (which changes no result)."""
+    limit = limit + 1e-9 * (1.0 + limit)
+    keep = np.empty(boxes.shape[0], dtype=np.int64)
+    count = 0
+    for b in range(boxes.shape[0]):
+        ex = max(boxes[b, 0] - ox, 0.0, ox - boxes[b, 2])
+        ey = max(boxes[b, 1] - oy, 0.0, oy - boxes[b, 3])
+        if ex * ex + ey * ey <= limit * limit:
+            keep[count] = b
+            count += 1
+    return keep[:count]
+
+
+@njit(cache=True)
 def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
     """Per beam k (angle theta + angle_min + k·inc): does its free part cross a box, and is its
     hit within tol of a box. A box matters only to the beams whose direction meets it grown by
@@ -416,7 +433,11 @@ def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
         dxs[k], dys[k] = np.cos(a), np.sin(a)
     two_pi = 2.0 * np.pi
     windows = np.empty((2, 2), dtype=np.int64)
-    for b in range(boxes.shape[0]):
+    longest = 0.0  # a box beyond every hit (and tol) is neither crossed nor near a hit
+    for k in range(n):
+        if hit[k]:
+            longest = max(longest, ranges[k] + tol)
+    for b in _boxes_within(ox, oy, boxes, longest):
         x0, y0, x1, y1 = boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]
         gx0, gy0, gx1, gy1 = x0 - tol, y0 - tol, x1 + tol, y1 + tol
         count = 1
@@ -459,7 +480,14 @@ def _free_intrusion_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, rea
     is its ray interval [t_in, t_out] (slab method, closed boxes; a segment box has none of
     positive length); a beam's intervals are merged so that overlapping boxes count once.
     """
-    n, m = ranges.shape[0], boxes.shape[0]
+    n = ranges.shape[0]
+    longest = 0.0  # a box beyond every free part meets none
+    for k in range(n):
+        r = ranges[k]
+        longest = max(longest, max(r - tol, 0.0) if np.isfinite(r) and r <= range_max
+                      else reach)
+    near = _boxes_within(ox, oy, boxes, longest)
+    m = near.shape[0]
     spans = np.empty((max(m, 1), 2))
     inside, total = 0.0, 0.0
     for k in range(n):
@@ -471,7 +499,7 @@ def _free_intrusion_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, rea
         a = theta + (angle_min + inc * k)
         dx, dy = np.cos(a), np.sin(a)
         count = 0
-        for b in range(m):
+        for b in near:
             lo, hi = 0.0, length
             for axis in range(2):
                 o, d = (ox, dx) if axis == 0 else (oy, dy)

@@ -63,7 +63,8 @@ def test_point_box_distances_is_the_nearest_box_on_grid_coordinates() -> None:
 def test_beam_kernel_equals_its_definition(aperture_deg: float) -> None:
     """Each box tests only its angular window of beams: the same answers as every beam
     against every box, for full, half and narrow scans, clockwise ones (negative increment)
-    and sensors inside boxes included."""
+    and sensors inside boxes included; boxes out past the longest beam (which the kernel leaves
+    out before any beam) and about as far (which it must keep) too."""
     rng = np.random.default_rng(0)
     for _ in range(100):
         n = 90
@@ -73,8 +74,8 @@ def test_beam_kernel_equals_its_definition(aperture_deg: float) -> None:
         scan = Scan(0, r, -aperture / 2, inc, 0.0, 4.0, "laser")
         pose = Pose2D(float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)),
                       float(rng.uniform(-4, 4)))
-        corner = rng.uniform(-3, 3, (30, 2))
-        fars = np.column_stack([corner, corner + rng.uniform(0, 0.6, (30, 2))])
+        corner = np.concatenate([rng.uniform(-3, 3, (30, 2)), rng.uniform(-9, 9, (20, 2))])
+        fars = np.column_stack([corner, corner + rng.uniform(0, 0.6, (50, 2))])
         a = pose.theta + scan.angles_rad
         d = np.stack([np.cos(a), np.sin(a)], 1)
         o = np.broadcast_to([pose.x, pose.y], d.shape)
@@ -145,9 +146,9 @@ def test_free_intrusion_equals_shapely(seed: int) -> None:
     inc = float(rng.choice([-1, 1]) * rng.uniform(0.005, 0.1))
     scan = Scan(0, r, float(rng.uniform(-3, 3)), inc, 0.0, 4.0, "laser")
     pose = Pose2D(*rng.uniform(-1, 1, 2), float(rng.uniform(-4, 4)))
-    corner = rng.uniform(-3, 3, (25, 2))
-    fars = np.column_stack([corner, corner + rng.uniform(0.01, 1.5, (25, 2))])  # overlapping
-    got = beam_metrics(fars, scan, pose, 0.05, reach=6.0)["free_intrusion"]
+    corner = np.concatenate([rng.uniform(-3, 3, (25, 2)), rng.uniform(-12, 12, (15, 2))])
+    fars = np.column_stack([corner, corner + rng.uniform(0.01, 1.5, (40, 2))])  # overlapping;
+    got = beam_metrics(fars, scan, pose, 0.05, reach=6.0)["free_intrusion"]  # some out of reach
     assert got == pytest.approx(_free_intrusion_by_shapely(fars, scan, pose, 0.05, 6.0),
                                 rel=1e-9, abs=1e-12)
 
