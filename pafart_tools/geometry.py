@@ -13,6 +13,7 @@ from numba import njit
 __all__ = [
     "Scaling",
     "box_minus",
+    "boxes_within",
     "cast_rays",
     "disc_clearance",
     "largest_inner_subrect",
@@ -337,3 +338,21 @@ def box_minus(box: Box, holes: list[Box]) -> list[Box]:
                 rest.append((ix0, iy1, ix1, y1))
         parts = rest
     return parts
+
+
+@njit(cache=True)
+def boxes_within(ox, oy, boxes, limit):
+    """The rows of ``boxes`` (x0, y0, x1, y1) whose nearest point lies within ``limit`` of
+    (ox, oy), in order: no segment of that length from there can meet the others, so a
+    scan's work need not grow with the map beyond its reach. The bound is widened by a hair:
+    rounding can only keep a box too many."""
+    limit = limit + 1e-9 * (1.0 + limit)
+    keep = np.empty(boxes.shape[0], dtype=np.int64)
+    count = 0
+    for b in range(boxes.shape[0]):
+        ex = max(boxes[b, 0] - ox, 0.0, ox - boxes[b, 2])
+        ey = max(boxes[b, 1] - oy, 0.0, oy - boxes[b, 3])
+        if ex * ex + ey * ey <= limit * limit:
+            keep[count] = b
+            count += 1
+    return keep[:count]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .geometry import ray_box_entry
+from .geometry import boxes_within, ray_box_entry
 from .metric_table import GROUND_TRUTH_METRICS
 from .types import Pose2D, Scan, WorldUpdate
 
@@ -399,23 +399,6 @@ def map_metrics(fars: np.ndarray, truth: GroundTruth, gap: float) -> dict[str, f
 
 
 @njit(cache=True)
-def _boxes_within(ox, oy, boxes, limit):
-    """The rows of ``boxes`` whose nearest point lies within ``limit`` of (ox, oy), in order:
-    no beam segment of that length from there can meet the others. The bound is widened by
-    a hair, so rounding can only keep a box too many (which changes no result)."""
-    limit = limit + 1e-9 * (1.0 + limit)
-    keep = np.empty(boxes.shape[0], dtype=np.int64)
-    count = 0
-    for b in range(boxes.shape[0]):
-        ex = max(boxes[b, 0] - ox, 0.0, ox - boxes[b, 2])
-        ey = max(boxes[b, 1] - oy, 0.0, oy - boxes[b, 3])
-        if ex * ex + ey * ey <= limit * limit:
-            keep[count] = b
-            count += 1
-    return keep[:count]
-
-
-@njit(cache=True)
 def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
     """Per beam k (angle theta + angle_min + k·inc): does its free part cross a box, and is its
     hit within tol of a box. A box matters only to the beams whose direction meets it grown by
@@ -437,7 +420,7 @@ def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
     for k in range(n):
         if hit[k]:
             longest = max(longest, ranges[k] + tol)
-    for b in _boxes_within(ox, oy, boxes, longest):
+    for b in boxes_within(ox, oy, boxes, longest):
         x0, y0, x1, y1 = boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]
         gx0, gy0, gx1, gy1 = x0 - tol, y0 - tol, x1 + tol, y1 + tol
         count = 1
@@ -486,7 +469,7 @@ def _free_intrusion_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, rea
         r = ranges[k]
         longest = max(longest, max(r - tol, 0.0) if np.isfinite(r) and r <= range_max
                       else reach)
-    near = _boxes_within(ox, oy, boxes, longest)
+    near = boxes_within(ox, oy, boxes, longest)
     m = near.shape[0]
     spans = np.empty((max(m, 1), 2))
     inside, total = 0.0, 0.0

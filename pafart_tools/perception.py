@@ -39,7 +39,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .geometry import largest_inner_subrect, laser_triangle, rect_inside_triangle, rect_slice
+from .geometry import (
+    boxes_within,
+    largest_inner_subrect,
+    laser_triangle,
+    rect_inside_triangle,
+    rect_slice,
+)
 from .types import Pose2D, Scan
 
 __all__ = [
@@ -348,16 +354,22 @@ def removal_decisions(rects: np.ndarray, scan: Scan, sensor: Pose2D,
     # Returns closer than min_range are unreliable, not free space: they count as occluders
     # (as does a NaN).
     ranges = np.where(scan.ranges_m >= max(params.min_range, scan.range_min), scan.ranges_m, 0.0)
-    actions = np.zeros(len(rects), dtype=np.int64)
-    out = np.zeros((len(rects), 2, 4))
-    _analyse(rects, sectors, sensor.x, sensor.y, sensor.theta,
-             scan.angles_rad, ranges, min(scan.range_max, params.perceptual_range),
-             abs(scan.angle_increment) / 2,
+    max_range = min(scan.range_max, params.perceptual_range)
+    # Only FARs with a point within the laser's range can change: A (the sectors' triangles)
+    # lies inside that disc. The others are left out before the kernel, which then costs what
+    # the scan can reach, not the size of the map.
+    near = boxes_within(sensor.x, sensor.y, rects, max_range)
+    if not len(near):
+        return []
+    actions = np.zeros(len(near), dtype=np.int64)
+    out = np.zeros((len(near), 2, 4))
+    _analyse(np.ascontiguousarray(rects[near]), sectors, sensor.x, sensor.y, sensor.theta,
+             scan.angles_rad, ranges, max_range, abs(scan.angle_increment) / 2,
              params.removal_margin, params.min_cut, actions, out)
     decisions = []
     for j in np.flatnonzero(actions):
         action = int(actions[j])
         keep = tuple(out[j, 0]) if action >= SHRINK else None
         new = tuple(out[j, 1]) if action == SPLIT else None
-        decisions.append(RemovalDecision(int(j), action, keep, new))
+        decisions.append(RemovalDecision(int(near[j]), action, keep, new))
     return decisions

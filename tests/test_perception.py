@@ -299,8 +299,11 @@ def test_decisions_equal_an_independent_reference() -> None:
         n = 360
         scan = Scan(0, np.where(rng.random(n) < 0.5, np.inf, rng.uniform(0.2, 4.0, n)),
                     -math.pi, 2 * math.pi / n, 0.0, 4.0, "laser")
-        corner = rng.uniform(-4, 4, (60, 2))
-        rects = np.column_stack([corner, corner + rng.uniform(0, 0.6, (60, 2))])
+        # among them FARs out of the laser's reach (which the kernel never sees: its decisions
+        # must come back under the FARs' own rows)
+        corner = rng.permutation(np.concatenate([rng.uniform(-4, 4, (60, 2)),
+                                                 rng.uniform(-12, 12, (40, 2))]))
+        rects = np.column_stack([corner, corner + rng.uniform(0, 0.6, (100, 2))])
         sensor = Pose2D(0.1, -0.2, float(rng.uniform(-3, 3)))
         got = {d.index: d for d in removal_decisions(rects, scan, sensor, PARAMS)}
         expected = _reference_decisions(rects, scan, sensor, PARAMS)
