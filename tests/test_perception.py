@@ -485,3 +485,35 @@ def test_neighbours_count_as_one_surface_down_to_10_degrees_incidence(incidence_
     scan = Scan(0, np.array([near, lo, np.inf]), 0.0, inc, 0.0, 8.0, "laser")
     params = PerceptionParams(filter_median=False)
     assert len(scan_points(scan, ORIGIN, params)) == kept
+
+
+def test_returns_exactly_at_min_range_and_at_max_range_are_points() -> None:
+    """Valid is [min_range, max_range], both ends closed (mutmut: `<` at either end survived).
+    Beams 1° apart on one wall-like arc, so no filter takes them."""
+    params = PerceptionParams(min_range=0.5, perceptual_range=10.0)
+    ranges = np.array([0.5, 0.5, 0.5, 2.0, 2.0, 2.0])
+    scan = Scan(0, ranges, 0.0, math.radians(1.0), 0.0, 2.0, "laser")
+    points = scan_points(scan, ORIGIN, params)
+    assert np.allclose(np.hypot(points[:, 0], points[:, 1]), ranges)
+
+
+def test_a_spike_exactly_filter_distance_high_is_smoothed() -> None:
+    """The median of three applies when the three lie within filter_distance, the bound
+    included: 1.0, 1.25, 1.0 with filter_distance 0.25 (exact in binary) gives 1.0."""
+    params = PerceptionParams(filter_distance=0.25, filter_isolated=False, perceptual_range=10.0)
+    scan = Scan(0, np.array([1.0, 1.0, 1.25, 1.0, 1.0]), 0.0, math.radians(1.0), 0.0, 4.0,
+                "laser")
+    points = scan_points(scan, ORIGIN, params)
+    assert np.allclose(np.hypot(points[:, 0], points[:, 1]), 1.0)
+
+
+def test_the_scan_kernel_is_the_python_it_is_written_in() -> None:
+    """numba reads no array past its end: the kernel's own Python (which would) gives the same
+    points on scans of every length, with the filters on."""
+    from pafart_tools.perception import _scan_points
+
+    rng = np.random.default_rng(5)
+    for n in (3, 4, 5, 17, 90):
+        r = np.where(rng.random(n) < 0.2, np.inf, rng.uniform(0.3, 3.0, n))
+        args = (r, -0.3, math.radians(1.0), 0.1, -0.2, 0.4, 0.2, 3.5, True, True, 0.1)
+        assert np.array_equal(_scan_points(*args), _scan_points.py_func(*args))
