@@ -308,6 +308,7 @@ class _Cdr:
 
     def __init__(self) -> None:
         self.buf = bytearray()
+        self.stamps: list[int] = []
 
     def align(self, n: int) -> None:
         self.buf += b"\x00" * (-len(self.buf) % n)
@@ -322,6 +323,8 @@ class _Cdr:
         self.buf += raw
 
     def header(self, stamp_ns: int, frame_id: str) -> None:
+        self.align(4)
+        self.stamps.append(len(self.buf))  # where each header's stamp is, for templates
         self.pack("iI", *divmod(stamp_ns, 1_000_000_000))
         self.string(frame_id)
 
@@ -418,39 +421,65 @@ def _flat_box(w: _Cdr, stamp_ns: int, frame_id: str, ns: str, action: int,
     return at
 
 
-def _copies(phase: int, write, fields: dict[str, np.ndarray]) -> bytes:
-    """len(values) markers in a row, the first at ``phase`` (its offset mod 8), each ``write``'s
-    template with the given fields filled in by numpy (40× faster than writing each: 2.8
-    against 112 ms for 2,000 boxes here).
+_TEMPLATES: dict[tuple, tuple[np.ndarray, dict[str, int], int, list[int]]] = {}
+
+
+def _template(key: tuple, phase: int, write) -> tuple[np.ndarray, dict[str, int], int,
+                                                      list[int]]:
+    """One marker as ``write`` writes it (at stamp 0) starting at ``phase`` (its offset mod 8):
+    its bytes up to where the next marker starts, the offsets of its fields, its trailing
+    padding and the offsets of its header stamps. Kept by ``key`` (what, beside the stamp,
+    decides the bytes): a replay writes the same few thousands of times."""
+    found = _TEMPLATES.get((key, phase))
+    if found is None:
+        one = _Cdr()
+        one.buf += b"\x00" * phase
+        at = write(one, 0)
+        pad = -len(one.buf) % 4  # to where the next marker's header starts
+        one.align(4)
+        found = (np.frombuffer(bytes(one.buf[phase:]), np.uint8),
+                 {name: where - phase for name, where in at.items()}, pad,
+                 [where - phase for where in one.stamps])
+        if len(_TEMPLATES) > 256:
+            _TEMPLATES.clear()
+        _TEMPLATES[key, phase] = found
+    return found
+
+
+def _copies(phase: int, key: tuple, write, fields: dict[str, np.ndarray], stamp_ns: int
+            ) -> bytes:
+    """len(values) markers in a row at ``stamp_ns``, the first at ``phase`` (its offset mod
+    8), each ``write``'s template with the given fields filled in by numpy (40× faster than
+    writing each: 2.8 against 112 ms for 2,000 boxes here).
 
     A marker's alignment depends on where it starts, so there is one template per phase the
     markers start at (one or two: every field is 4-aligned); the trailing padding of the last
     marker is left off.
     """
     count = len(next(iter(fields.values())))
-    templates: dict[int, tuple[np.ndarray, dict[str, int], int]] = {}
-    for p in (phase, (phase + 4) % 8):
-        one = _Cdr()
-        one.buf += b"\x00" * p
-        at = write(one)
-        pad = -len(one.buf) % 4  # to where the next marker's header starts
-        one.align(4)
-        templates[p] = (np.frombuffer(bytes(one.buf[p:]), np.uint8),
-                        {name: where - p for name, where in at.items()}, pad)
-    lengths = {p: len(t[0]) for p, t in templates.items()}
-    kinds = np.empty(count, dtype=np.int64)
-    starts = np.empty(count, dtype=np.int64)
-    total, p = 0, phase
-    for k in range(count):
-        kinds[k], starts[k] = p, total
-        total += lengths[p]
-        p = (p + lengths[p]) % 8
+    other = (phase + 4) % 8
+    templates = {phase: _template(key, phase, write)}
+    kinds = np.full(count, phase, dtype=np.int64)
+    if len(templates[phase][0]) % 8 and count > 1:  # the next one starts 4 further on
+        templates[other] = _template(key, other, write)
+        if len(templates[other][0]) % 8:
+            kinds[1::2] = other  # and the one after it back again
+        else:
+            kinds[1:] = other  # and there they stay
+    length = {p: len(t[0]) for p, t in templates.items()}
+    sizes = np.where(kinds == phase, length[phase], length.get(other, 0))
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    total = int(sizes.sum())
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    stamp = np.frombuffer(struct.pack("<iI", sec, nsec), np.uint8)
     body = np.zeros(total, dtype=np.uint8)
-    for p, (template, at, _) in templates.items():
+    for p, (template, at, _, stamps) in templates.items():
         rows = np.flatnonzero(kinds == p)
         if not len(rows):
             continue
         block = np.tile(template, (len(rows), 1))
+        for where in stamps:
+            block[:, where:where + 8] = stamp
         for name, values in fields.items():
             raw = values[rows].astype(values.dtype.newbyteorder("<")).view(np.uint8).reshape(
                 len(rows), values.dtype.itemsize)
@@ -459,20 +488,20 @@ def _copies(phase: int, write, fields: dict[str, np.ndarray]) -> bytes:
     return body[: total - templates[int(kinds[-1])][2]].tobytes()
 
 
-def _marker_array(heads: list, groups: list[tuple]) -> bytes:
+def _marker_array(stamp_ns: int, heads: list, groups: list[tuple]) -> bytes:
     """A MarkerArray of the markers ``heads`` writes one by one, then of each group
-    (write, fields) filled in by :func:`_copies`."""
+    (key, write, fields) filled in by :func:`_copies`."""
     w = _Cdr()
-    w.pack("I", len(heads) + sum(len(next(iter(f.values()))) for _, f in groups))
+    w.pack("I", len(heads) + sum(len(next(iter(f.values()))) for _, _, f in groups))
     for write in heads:
-        write(w)
+        write(w, stamp_ns)
     parts = [bytes(w.buf)]
-    for write, fields in groups:
+    for key, write, fields in groups:
         if not len(next(iter(fields.values()))):
             continue
         end = sum(map(len, parts))
         parts.append(b"\x00" * (-end % 4))  # a marker's header is 4-aligned
-        parts.append(_copies((end + len(parts[-1])) % 8, write, fields))
+        parts.append(_copies((end + len(parts[-1])) % 8, key, write, fields, stamp_ns))
     return _HEADER + b"".join(parts)
 
 
@@ -481,9 +510,10 @@ def encode_cube_markers(stamp_ns: int, frame_id: str, ns: str, rects: np.ndarray
     """A MarkerArray that replaces everything drawn before (a DELETEALL marker first) by one
     CUBE per box, id = its row in ``rects``: a map a viewer can pick apart box by box."""
     rects = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
-    return _marker_array(
-        [lambda w: _cube(w, stamp_ns, frame_id, ns, DELETEALL, rgba, height)],
-        [(lambda w: _cube(w, stamp_ns, frame_id, ns, ADD, rgba, height), {
+    return _marker_array(stamp_ns,
+        [lambda w, t: _cube(w, t, frame_id, ns, DELETEALL, rgba, height)],
+        [(("cube", frame_id, ns, rgba, height),
+          lambda w, t: _cube(w, t, frame_id, ns, ADD, rgba, height), {
             "id": np.arange(len(rects), dtype="<i4"),
             "x": (rects[:, 0] + rects[:, 2]) / 2, "y": (rects[:, 1] + rects[:, 3]) / 2,
             "sx": rects[:, 2] - rects[:, 0], "sy": rects[:, 3] - rects[:, 1]})])
@@ -502,10 +532,12 @@ def encode_box_markers(stamp_ns: int, frame_id: str, ns: str, ids: np.ndarray,
     vertices = {}
     for k, (ix, iy) in enumerate(_TRIANGLES):
         vertices[f"v{k}x"], vertices[f"v{k}y"] = rects[:, ix], rects[:, iy]
-    return _marker_array(
-        [lambda w: _flat_box(w, stamp_ns, frame_id, ns, DELETEALL, rgba, z)] if replace else [],
-        [(lambda w: _flat_box(w, stamp_ns, frame_id, ns, DELETE, rgba, z), {"id": deleted}),
-         (lambda w: _flat_box(w, stamp_ns, frame_id, ns, ADD, rgba, z),
+    key = (frame_id, ns, rgba, z)
+    return _marker_array(stamp_ns,
+        [lambda w, t: _flat_box(w, t, frame_id, ns, DELETEALL, rgba, z)] if replace else [],
+        [(("delete", *key), lambda w, t: _flat_box(w, t, frame_id, ns, DELETE, rgba, z),
+          {"id": deleted}),
+         (("add", *key), lambda w, t: _flat_box(w, t, frame_id, ns, ADD, rgba, z),
           {"id": np.asarray(ids, dtype="<i4").reshape(-1), **vertices})])
 
 
