@@ -61,8 +61,8 @@ def _grid_cells(max_size: float, axes: int) -> int:
 #
 # The index: ``bucket[c] = (start, count, capacity)`` places the numbers of cell c's candidates
 # in slots start.. of ``pool``; ``span[j] = (x0, x1, y0, y1)`` are the cells (inclusive) j is
-# filed in, x0 = −1 when it is not filed;
-# ``meta = (pool slots used, largest bucket capacity, candidates examined)``. The small helpers
+# filed in, x0 = −1 when it is not filed; ``meta = (pool slots used, largest bucket capacity,
+# candidates examined)``. The small helpers
 # are inlined: a call between kernels passes every array with reference counting, which cost
 # more than the search.
 
@@ -83,19 +83,14 @@ def _axis_cells(lo, hi, g):
 
 
 @njit(cache=True, inline="always")
-def _reach_span(w, wnorm, j, m, rho, gx, gy, span, row):
-    """span[row] = the cells that category j's reach box (slack included) overlaps."""
+def _reach_span(w, wnorm, j, m, rho, gx, gy):
+    """(x0, x1, y0, y1): the cells that category j's reach box (slack included) overlaps."""
     r = max(wnorm[j] - rho * m, 0.0) + _REACH_SLACK
     x0, x1 = _axis_cells(w[j, 0] - r, 1.0 - w[j, m] + r, gx)
-    span[row, 0] = x0
-    span[row, 1] = x1
-    if m > 1:
-        y0, y1 = _axis_cells(w[j, 1] - r, 1.0 - w[j, m + 1] + r, gy)
-        span[row, 2] = y0
-        span[row, 3] = y1
-    else:
-        span[row, 2] = 0
-        span[row, 3] = 0
+    if m == 1:
+        return x0, x1, 0, 0
+    y0, y1 = _axis_cells(w[j, 1] - r, 1.0 - w[j, m + 1] + r, gy)
+    return x0, x1, y0, y1
 
 
 @njit(cache=True, inline="always")
@@ -150,7 +145,7 @@ def _unfile(j, gy, bucket, pool, span):
 def _refile(j, w, wnorm, m, rho, gx, gy, bucket, pool, span, meta):
     """File j afresh after a CD operation set its weights (the caller made room)."""
     _unfile(j, gy, bucket, pool, span)
-    _reach_span(w, wnorm, j, m, rho, gx, gy, span, j)
+    span[j, 0], span[j, 1], span[j, 2], span[j, 3] = _reach_span(w, wnorm, j, m, rho, gx, gy)
     _file(j, gy, bucket, pool, span, meta)
 
 
@@ -169,18 +164,16 @@ def _renumber(old, new, gy, bucket, pool, span):
 
 
 @njit(cache=True, inline="always")
-def _shrink(j, w, wnorm, m, rho, gx, gy, bucket, pool, span, scratch):
+def _shrink(j, w, wnorm, m, rho, gx, gy, bucket, pool, span):
     """After fast learning changed w[j]: leave the cells its shrunk reach box no longer
     overlaps.
 
     The new span is intersected with the old one: in exact arithmetic it lies inside it, and the
     slack covers the rounding, so j stays filed wherever a point might still pass vigilance.
     """
-    _reach_span(w, wnorm, j, m, rho, gx, gy, scratch, 0)
-    x0 = max(scratch[0, 0], span[j, 0])
-    x1 = min(scratch[0, 1], span[j, 1])
-    y0 = max(scratch[0, 2], span[j, 2])
-    y1 = min(scratch[0, 3], span[j, 3])
+    a0, a1, b0, b1 = _reach_span(w, wnorm, j, m, rho, gx, gy)
+    x0, x1 = max(a0, span[j, 0]), min(a1, span[j, 1])
+    y0, y1 = max(b0, span[j, 2]), min(b1, span[j, 3])
     if x0 == span[j, 0] and x1 == span[j, 1] and y0 == span[j, 2] and y1 == span[j, 3]:
         return
     for cx in range(span[j, 0], span[j, 1] + 1):
@@ -203,7 +196,6 @@ def _learn_block(x, w, wnorm, n, rho, alpha, gx, gy, bucket, pool, span, meta, m
     m2 = 2 * m
     threshold = rho * m
     inp = np.empty(m2)
-    scratch = np.empty((1, 4), dtype=span.dtype)
     passing = np.empty(max(meta[1], _BUCKET_MIN), dtype=np.int64)
     activity = np.empty(passing.shape[0])
     examined = 0
@@ -263,7 +255,8 @@ def _learn_block(x, w, wnorm, n, rho, alpha, gx, gy, bucket, pool, span, meta, m
                 s += inp[k]
             wnorm[best] = s
             n += 1
-            _reach_span(w, wnorm, best, m, rho, gx, gy, span, best)
+            span[best, 0], span[best, 1], span[best, 2], span[best, 3] = _reach_span(
+                w, wnorm, best, m, rho, gx, gy)
             _file(best, gy, bucket, pool, span, meta)
         else:
             s = 0.0
@@ -276,7 +269,7 @@ def _learn_block(x, w, wnorm, n, rho, alpha, gx, gy, bucket, pool, span, meta, m
             wnorm[best] = s
             if moved and changed.shape[0]:
                 changed[best] = True
-            _shrink(best, w, wnorm, m, rho, gx, gy, bucket, pool, span, scratch)
+            _shrink(best, w, wnorm, m, rho, gx, gy, bucket, pool, span)
         labels[i] = best
         i += 1
     meta[2] += examined
@@ -290,7 +283,7 @@ def _build_index(w, wnorm, n, m, rho, gx, gy, span, most):
     cells = gx * gy
     bucket = np.zeros((cells, 3), dtype=np.int32)
     for j in range(n):
-        _reach_span(w, wnorm, j, m, rho, gx, gy, span, j)
+        span[j, 0], span[j, 1], span[j, 2], span[j, 3] = _reach_span(w, wnorm, j, m, rho, gx, gy)
         for cx in range(span[j, 0], span[j, 1] + 1):
             for cy in range(span[j, 2], span[j, 3] + 1):
                 bucket[cx * gy + cy, _CAP] += 2
@@ -544,11 +537,9 @@ class PAFARTNA:
 
     def _set(self, j: int, weights: np.ndarray) -> None:
         """Give category j new weights and refile it (a CD operation: its box may move)."""
-        _unfile(j, self._gy, self._bucket, self._pool, self._span)
         self._w[j] = weights
         self._wnorm[j] = _sum_columns(weights[None, :])[0]
-        if len(self._pool) - self._meta[0] < _room(self._most, self._meta):
-            self._rebuild_index()
+        self._make_pool_room()
         _refile(j, self._w, self._wnorm, self.dim, self.rho, self._gx, self._gy,
                 self._bucket, self._pool, self._span, self._meta)
 
@@ -559,6 +550,10 @@ class PAFARTNA:
             self._w = np.concatenate([self._w, np.ones((extra, 2 * self.dim))])
             self._wnorm = np.concatenate([self._wnorm, np.zeros(extra)])
             self._span = np.concatenate([self._span, np.full((extra, 4), -1, dtype=np.int32)])
+        self._make_pool_room()
+
+    def _make_pool_room(self) -> None:
+        """Room in the index's pool for filing one more category."""
         if len(self._pool) - self._meta[0] < _room(self._most, self._meta):
             self._rebuild_index()
 
