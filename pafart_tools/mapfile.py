@@ -216,14 +216,19 @@ def _snapshots(path: Path, wanted: list[int] | None, error: type[Exception]
     def current() -> np.ndarray:
         return np.array([boxes[i] for i in sorted(boxes)], dtype=np.float64).reshape(-1, 4)
 
+    def settle(before: float, stamp: int) -> None:
+        """Every wanted stamp before ``before`` gets the map as it is now, made at ``stamp``."""
+        if pending and pending[-1] < before:
+            snapshot = (stamp, current())
+            while pending and pending[-1] < before:
+                chosen[pending.pop()] = snapshot
+
     last, whole = None, False
     with _reading(path, "map snapshots", error), open(regular_file(path, error), "rb") as f:
         for _, _, message in make_reader(f).iter_messages(topics=[MAP_TOPIC]):
             t = message.log_time
-            if last is not None and pending and pending[-1] < t:
-                snapshot = (last, current())
-                while pending and pending[-1] < t:
-                    chosen[pending.pop()] = snapshot
+            if last is not None:
+                settle(t, last)
             # A file whose first message is not a keyframe is of the version before changes:
             # one TRIANGLE_LIST marker holding the whole map in every message.
             whole = whole or (last is None and not _is_keyframe(message.data))
@@ -241,11 +246,8 @@ def _snapshots(path: Path, wanted: list[int] | None, error: type[Exception]
             if wanted is None:
                 chosen[t] = (t, current())
             elif last is None:  # stamps before the first snapshot get the first
-                while pending and pending[-1] < t:
-                    chosen[pending.pop()] = (t, current())
+                settle(t, t)
             last = t
-        if last is not None and pending:
-            snapshot = (last, current())
-            while pending:
-                chosen[pending.pop()] = snapshot
+        if last is not None:
+            settle(float("inf"), last)
     return chosen
