@@ -119,7 +119,7 @@ from pafart_tools.logio import open_log
 from pafart_tools.metrics import GroundTruth, beam_metrics, map_metrics
 from pafart_tools.models import create_model
 from pafart_tools.perception import sensor_pose
-from pafart_tools.types import Pose2D, Scan, Step, WorldUpdate
+from pafart_tools.types import Pose2D, Step, WorldUpdate
 log, rings = sys.argv[1], int(sys.argv[2])
 with open_log(log) as reader:
     records = list(reader.records())

@@ -46,6 +46,8 @@ class LogWriter:
     ``engine``: ``"mcap"`` (the mcap package's writer) or ``"sdk"`` (foxglove-sdk's, in Rust:
     several times faster per message, for logs written in bulk; its messages' sequence
     numbers and publish times are its own, and its header names it as the library).
+    ``chunk_size``: bytes of messages per chunk before compression (the mcap engine's; a
+    bundle's map.mcap takes 16 MB chunks so that zstd finds each grid's repeat of the last).
     """
 
     def __init__(self, path: str | Path, metadata: dict[str, Any] | None, *, overwrite: bool = True,
@@ -62,7 +64,7 @@ class LogWriter:
         self._overwrite = overwrite
         self._mount = laser_mount
         self._compression = compression  # "lz4" (fast, the logs) or "zstd" (small)
-        self._chunk_size = chunk_size  # bytes of messages per chunk, before compression
+        self._chunk_size = chunk_size
         self._file = None
         self._tmp: Path | None = None
         self._writer = None
