@@ -103,22 +103,34 @@ def scan_points(scan: Scan, sensor: Pose2D, params: PerceptionParams,
                 max_range: float | None = None) -> np.ndarray:
     """(n, 2) world points of the scan's valid returns (finite, within [min_range, max_range]),
     in counter-clockwise beam order whatever the scan's."""
-    scan = scan.counter_clockwise()
-    limit = scan.range_max if max_range is None else min(max_range, scan.range_max)
-    dense = len(scan.ranges_m) > 2 and abs(scan.angle_increment) <= _DENSE
-    return _scan_points(np.ascontiguousarray(scan.ranges_m, dtype=np.float64), scan.angle_min,
-                        scan.angle_increment, sensor.x, sensor.y, sensor.theta,
-                        max(params.min_range, scan.range_min), limit,
-                        params.filter_median and dense, params.filter_isolated and dense,
-                        params.filter_distance)
+    return _scan_points(*_points_args(scan, sensor, params, max_range))
 
 
 def scan_points_unit(scan: Scan, sensor: Pose2D, params: PerceptionParams, origin: np.ndarray,
                      scale: float) -> tuple[np.ndarray, int]:
     """``scan_points`` mapped into FART space (``(p − origin)·scale``): the points inside
     [0, 1]^2 and how many fell outside."""
-    points = scan_points(scan, sensor, params)
-    return _to_unit(points, origin[0], origin[1], scale)
+    return _scan_points_unit(*_points_args(scan, sensor, params, None), origin[0], origin[1],
+                             scale)
+
+
+def _points_args(scan: Scan, sensor: Pose2D, params: PerceptionParams,
+                 max_range: float | None) -> tuple:
+    scan = scan.counter_clockwise()
+    limit = scan.range_max if max_range is None else min(max_range, scan.range_max)
+    dense = len(scan.ranges_m) > 2 and abs(scan.angle_increment) <= _DENSE
+    return (np.ascontiguousarray(scan.ranges_m, dtype=np.float64), scan.angle_min,
+            scan.angle_increment, sensor.x, sensor.y, sensor.theta,
+            max(params.min_range, scan.range_min), limit, params.filter_median and dense,
+            params.filter_isolated and dense, params.filter_distance)
+
+
+@njit(cache=True)
+def _scan_points_unit(ranges, angle_min, increment, sx, sy, stheta, min_range, limit, median,
+                      isolated, filter_distance, ox, oy, scale):
+    """One call for the map learner's every scan (per-call costs were half of it)."""
+    return _to_unit(_scan_points(ranges, angle_min, increment, sx, sy, stheta, min_range, limit,
+                                 median, isolated, filter_distance), ox, oy, scale)
 
 
 @njit(cache=True)
@@ -236,6 +248,8 @@ def _analyse(rects, sectors, ox, oy, heading, angles, ranges, max_range, half_st
         tris[s] = laser_triangle(ox, oy, heading, angles[k0], angles[k1], max_range)
         mids[s] = 0.5 * (angles[k0] + angles[k1])
         halves[s] = 0.5 * abs(angles[k1] - angles[k0]) + half_step
+    # the wedge of directions a beam's footprint covers, widened past the angles' rounding
+    wedge_cos, wedge_sin = np.cos(half_step + 1e-9), np.sin(half_step + 1e-9)
     for j in range(rects.shape[0]):
         x0, y0, x1, y1 = rects[j, 0], rects[j, 1], rects[j, 2], rects[j, 3]
         cx, cy = 0.5 * (x0 + x1) - ox, 0.5 * (y0 + y1) - oy
@@ -246,7 +260,8 @@ def _analyse(rects, sectors, ox, oy, heading, angles, ranges, max_range, half_st
         width = np.pi if dist <= half_diag else np.arcsin(half_diag / dist)
         centre = np.arctan2(cy, cx) - heading
         near = np.hypot(max(x0 - ox, 0.0, ox - x1), max(y0 - oy, 0.0, oy - y1))
-        if not _footprint_passes(centre, width, near + margin, angles, ranges, half_step):
+        if not _footprint_passes(centre, width, near, margin, angles, ranges, half_step,
+                                 ox, oy, heading, x0, y0, x1, y1, wedge_cos, wedge_sin):
             continue
         for s in range(n_sectors):
             off = (centre - mids[s] + np.pi) % (2 * np.pi) - np.pi
@@ -275,11 +290,21 @@ def _analyse(rects, sectors, ox, oy, heading, angles, ranges, max_range, half_st
 
 
 @njit(cache=True)
-def _footprint_passes(centre, width, reach, angles, ranges, half_step):
-    """Whether any beam within ``width`` of the angle ``centre`` returns beyond ``reach``."""
+def _footprint_passes(centre, width, near, margin, angles, ranges, half_step, ox, oy, heading,
+                      x0, y0, x1, y1, wedge_cos, wedge_sin):
+    """Whether a beam within ``width`` of the angle ``centre`` returns beyond the FAR's
+    nearest point within its footprint, plus ``margin``: the fast "keep" for a FAR no beam
+    sees past, which most FARs are.
+
+    Why it is necessary for any change: a change needs a rectangle Q inside the FAR (the FAR,
+    or P0) whose slice Γ a beam's footprint overlaps, with every such beam returning beyond
+    Q's farthest corner plus the margin. A direction in Γ meets Q (a convex Q seen from
+    outside), within half a beam spacing of that beam: so Q's farthest corner is no nearer
+    than ``_footprint_near`` of the beam, and the beam returns beyond that plus the margin.
+    """
     n = angles.shape[0]
     if n < 2:
-        return n == 1 and ranges[0] > reach
+        return n == 1 and ranges[0] > near + margin
     step = (angles[n - 1] - angles[0]) / (n - 1)
     if step <= 0:
         return True
@@ -294,10 +319,52 @@ def _footprint_passes(centre, width, reach, angles, ranges, half_step):
         hi = min(hi, lo + n - 1)
     else:
         lo, hi = max(lo, 0), min(hi, n - 1)
-    for k in range(lo, hi + 1):  # noqa: SIM110 - numba compiles loops, not generators
-        if ranges[k % n] > reach:
-            return True
+    for k in range(lo, hi + 1):
+        r = ranges[k % n]
+        if r > near + margin:  # the nearest point of the FAR bounds every beam's from below
+            bound = _footprint_near(ox, oy, heading + angles[k % n], wedge_cos, wedge_sin,
+                                    x0, y0, x1, y1, near)
+            if r > bound + margin - 1e-9 * (1.0 + bound):
+                return True
     return False
+
+
+@njit(cache=True)
+def _footprint_near(ox, oy, direction, wedge_cos, wedge_sin, x0, y0, x1, y1, near):
+    """The distance from (ox, oy) to the nearest point of the box within the wedge of
+    directions ``direction`` ± the wedge's half angle (given by its cosine and sine), or
+    inf if the wedge misses the box. Rounding can only make it smaller.
+
+    The box's nearest point ``near`` away, if the wedge holds it (within a hair); else the
+    nearest point of the box in the wedge lies on one of its two edges (the box and the wedge
+    are convex, and the distance has no other minimum on the box): the nearer entry.
+    """
+    px, py = min(max(ox, x0), x1) - ox, min(max(oy, y0), y1) - oy
+    if px == 0.0 and py == 0.0:
+        return 0.0
+    c, s = np.cos(direction), np.sin(direction)
+    ax, ay = c * wedge_cos + s * wedge_sin, s * wedge_cos - c * wedge_sin  # clockwise edge
+    bx, by = c * wedge_cos - s * wedge_sin, s * wedge_cos + c * wedge_sin  # counter-clockwise
+    hair = 1e-9 * near
+    if ax * py - ay * px >= -hair and px * by - py * bx >= -hair:
+        return near
+    pad = 1e-9 * (1.0 + abs(x0) + abs(y0) + abs(x1) + abs(y1))
+    return min(_ray_entry(ox, oy, ax, ay, x0 - pad, y0 - pad, x1 + pad, y1 + pad),
+               _ray_entry(ox, oy, bx, by, x0 - pad, y0 - pad, x1 + pad, y1 + pad))
+
+
+@njit(cache=True)
+def _ray_entry(ox, oy, dx, dy, x0, y0, x1, y1):
+    """Where the ray from (ox, oy) along the unit (dx, dy) enters the box; inf if it misses."""
+    near, far = 0.0, np.inf
+    for o, d, lo, hi in ((ox, dx, x0, x1), (oy, dy, y0, y1)):
+        if d == 0.0:
+            if o < lo or o > hi:
+                return np.inf
+            continue
+        t0, t1 = (lo - o) / d, (hi - o) / d
+        near, far = max(near, min(t0, t1)), min(far, max(t0, t1))
+    return near if near <= far else np.inf
 
 
 @njit(cache=True)
@@ -351,25 +418,47 @@ def removal_decisions(rects: np.ndarray, scan: Scan, sensor: Pose2D,
     sectors = _sector_array(len(scan.ranges_m), scan.angle_increment, params.sector_deg)
     if len(rects) == 0 or not len(sectors):
         return []
-    # Returns closer than min_range are unreliable, not free space: they count as occluders
-    # (as does a NaN).
-    ranges = np.where(scan.ranges_m >= max(params.min_range, scan.range_min), scan.ranges_m, 0.0)
-    max_range = min(scan.range_max, params.perceptual_range)
-    # Only FARs with a point within the laser's range can change: A (the sectors' triangles)
-    # lies inside that disc. The others are left out before the kernel, which then costs what
-    # the scan can reach, not the size of the map.
-    near = boxes_within(sensor.x, sensor.y, rects, max_range)
-    if not len(near):
-        return []
-    actions = np.zeros(len(near), dtype=np.int64)
-    out = np.zeros((len(near), 2, 4))
-    _analyse(np.ascontiguousarray(rects[near]), sectors, sensor.x, sensor.y, sensor.theta,
-             scan.angles_rad, ranges, max_range, abs(scan.angle_increment) / 2,
-             params.removal_margin, params.min_cut, actions, out)
-    decisions = []
-    for j in np.flatnonzero(actions):
-        action = int(actions[j])
-        keep = tuple(out[j, 0]) if action >= SHRINK else None
-        new = tuple(out[j, 1]) if action == SPLIT else None
-        decisions.append(RemovalDecision(int(near[j]), action, keep, new))
-    return decisions
+    index, action, out = _decide(
+        rects, sectors, sensor.x, sensor.y, sensor.theta, scan.angles_rad,
+        np.ascontiguousarray(scan.ranges_m, dtype=np.float64),
+        max(params.min_range, scan.range_min), min(scan.range_max, params.perceptual_range),
+        abs(scan.angle_increment) / 2, params.removal_margin, params.min_cut)
+    return [RemovalDecision(j, a, tuple(box[0]) if a >= SHRINK else None,
+                            tuple(box[1]) if a == SPLIT else None)
+            for j, a, box in zip(index.tolist(), action.tolist(), out, strict=True)]
+
+
+@njit(cache=True)
+def _decide(rects, sectors, ox, oy, heading, angles, ranges, min_range, max_range, half_step,
+            margin, min_cut):
+    """``removal_decisions``' work in one call (per-call costs were most of it): the FARs the
+    changes concern, as (index, action, (keep, new)) arrays.
+
+    Returns closer than ``min_range`` are unreliable, not free space: they count as occluders
+    (as does a NaN). Only FARs with a point within ``max_range`` can change (A, the sectors'
+    triangles, lies inside that disc): the others are left out before ``_analyse``, which then
+    costs what the scan can reach, not the size of the map.
+    """
+    free = np.empty(ranges.shape[0])
+    for k in range(ranges.shape[0]):
+        free[k] = ranges[k] if ranges[k] >= min_range else 0.0
+    near = boxes_within(ox, oy, rects, max_range)
+    reach = np.empty((near.shape[0], 4))
+    for i in range(near.shape[0]):
+        reach[i] = rects[near[i]]
+    actions = np.zeros(near.shape[0], dtype=np.int64)
+    out = np.zeros((near.shape[0], 2, 4))
+    _analyse(reach, sectors, ox, oy, heading, angles, free, max_range, half_step, margin,
+             min_cut, actions, out)
+    count = 0
+    for i in range(near.shape[0]):
+        count += actions[i] != KEEP
+    index = np.empty(count, dtype=np.int64)
+    action = np.empty(count, dtype=np.int64)
+    boxes = np.empty((count, 2, 4))
+    n = 0
+    for i in range(near.shape[0]):
+        if actions[i] != KEEP:
+            index[n], action[n], boxes[n] = near[i], actions[i], out[i]
+            n += 1
+    return index, action, boxes

@@ -319,6 +319,80 @@ def test_decisions_equal_an_independent_reference() -> None:
     assert min(compared.values()) >= 5, compared  # every kind of decision was exercised
 
 
+
+def _unfiltered_decisions(rects, scan, sensor, params) -> list:
+    """``_analyse`` without any of its pre-filters (reach, footprint, sector windows): every FAR
+    tried in every sector in order, by the kernel's own per-sector analysis."""
+    from pafart_tools.perception import KEEP, _analyse_far, _sector_array
+
+    scan = scan.counter_clockwise()
+    sectors = _sector_array(len(scan.ranges_m), scan.angle_increment, params.sector_deg)
+    ranges = np.where(scan.ranges_m >= max(params.min_range, scan.range_min), scan.ranges_m, 0.0)
+    max_range = min(scan.range_max, params.perceptual_range)
+    angles, half = scan.angles_rad, abs(scan.angle_increment) / 2
+    actions, out = np.zeros(len(rects), dtype=np.int64), np.zeros((len(rects), 2, 4))
+    for j in range(len(rects)):
+        for k0, k1 in sectors:
+            tri = laser_triangle(sensor.x, sensor.y, sensor.theta, angles[k0], angles[k1],
+                                 max_range)
+            _analyse_far(j, rects, tri, sensor.x, sensor.y, sensor.theta, angles, ranges, k0, k1,
+                         half, params.removal_margin, params.min_cut, actions, out)
+            if actions[j] != KEEP:
+                break
+    return [(j, int(actions[j]), tuple(out[j].ravel())) for j in np.flatnonzero(actions)]
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), beams=st.sampled_from([360, 181, 40, 7]),
+       clockwise=st.booleans())
+def test_prefilters_keep_exactly_what_the_full_analysis_keeps(seed: int, beams: int,
+                                                              clockwise: bool) -> None:
+    """The fast "keep" paths (``_footprint_passes``' nearest point in a beam's footprint, the
+    reach and the sector windows) never keep a FAR the full analysis would change: decisions
+    equal bit for bit, on scans cast against walls whose FARs hug them, lie a little in front
+    of or behind them (thin, degenerate, narrower than a beam gap), or stand for objects gone."""
+    from pafart_tools.geometry import cast_rays
+
+    rng = np.random.default_rng(seed)
+    walls = []
+    for _ in range(rng.integers(1, 5)):
+        x, y = rng.uniform(-4, 4, 2)
+        walls.append((x, y, x + rng.uniform(0, 3) * rng.integers(0, 2),
+                      y + rng.uniform(0, 3) * rng.integers(0, 2)))
+    walls = np.array(walls)
+    sensor = Pose2D(*rng.uniform(-3, 3, 2), float(rng.uniform(-math.pi, math.pi)))
+    aperture = 2 * math.pi * (beams - 1) / beams if beams > 100 else rng.uniform(0.5, 4.0)
+    angles = -aperture / 2 + aperture / (beams - 1) * np.arange(beams)
+    ranges = cast_rays(np.array([[sensor.x, sensor.y]]), sensor.theta + angles[None, :],
+                       walls, (-50.0, -50.0, 50.0, 50.0), 4.0)[0]
+    ranges = ranges + rng.normal(0, rng.choice([0.0, 0.01, 0.03]), beams)
+    gone = rng.uniform(-4, 4, (3, 2))  # objects no longer there: FARs the scan sees through
+    fars = []
+    for x0, y0, x1, y1 in np.concatenate([walls, np.column_stack([gone, gone + 0.3])]):
+        for _ in range(4):
+            t = np.sort(rng.uniform(0, 1, 2))
+            bx0, bx1 = x0 + (x1 - x0) * t
+            t = np.sort(rng.uniform(0, 1, 2))
+            by0, by1 = y0 + (y1 - y0) * t
+            shift = rng.normal(0, 0.04, 2) * rng.integers(0, 2)
+            if rng.random() < 0.5:  # an object removed close in front of the wall
+                toward = np.array([sensor.x - (bx0 + bx1) / 2, sensor.y - (by0 + by1) / 2])
+                shift = toward / max(np.hypot(*toward), 1e-9) * rng.uniform(0.0, 0.15)
+            grow = rng.uniform(0, 0.05, 2) * rng.integers(0, 2) + rng.uniform(0, 1e-3, 2) * (
+                rng.random() < 0.2)
+            fars.append((bx0 + shift[0], by0 + shift[1], bx1 + shift[0] + grow[0],
+                         by1 + shift[1] + grow[1]))
+    rects = np.array(fars)
+    scan = Scan(0, ranges, float(angles[0]), float(angles[1] - angles[0]), 0.0, 4.0, "laser")
+    if clockwise:
+        scan = Scan(0, ranges[::-1].copy(), float(angles[-1]), float(angles[0] - angles[1]),
+                    0.0, 4.0, "laser")
+    got = [(d.index, d.action, tuple(np.concatenate([d.keep or (0.0,) * 4,
+                                                       d.new or (0.0,) * 4])))
+           for d in removal_decisions(rects, scan, sensor, PARAMS)]
+    assert got == _unfiltered_decisions(rects, scan, sensor, PARAMS)
+
+
 # ---- points and the learner -----------------------------------------------------------------
 
 
