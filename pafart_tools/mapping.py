@@ -122,21 +122,6 @@ class MapLearner:
                                        s.origin[1], s.scale)
         return self._rects
 
-    def _patch_rects(self, touched: np.ndarray, n_before: int) -> None:
-        """After learning: the world boxes of the categories it changed or added, computed
-        alone (the same numbers as all of them afresh; a copy, so that a map handed out before
-        stays as it was)."""
-        if self._rects is None:
-            return
-        net, s = self.net, self.scaling
-        w = net.weights
-        rects = np.empty((net.n_categories, 4))
-        rects[:n_before] = self._rects
-        rows = np.concatenate([touched, np.arange(n_before, net.n_categories)])
-        rects[rows] = _world_boxes(np.ascontiguousarray(w[rows]), len(rows), s.origin[0],
-                                   s.origin[1], s.scale)
-        self._rects = rects
-
     @property
     def model_bytes(self) -> int:
         """Memory the map needs: 4 float64 per FAR."""
@@ -177,21 +162,20 @@ class MapLearner:
         changed = np.zeros(n_before + len(unit_points), dtype=bool)
         net.learn_many(unit_points, check=False, changed=changed)
         self.points_learned += len(unit_points)
-        touched = np.flatnonzero(changed[:n_before])
-        if len(touched) or net.n_categories > n_before:
-            self._patch_rects(touched, n_before)
+        s = self.scaling
+        kept = self._rects if self._rects is not None else _NO_BOXES
+        touched, rects = _learned_boxes(kept, net.weights, changed, n_before, net.n_categories,
+                                        s.origin[0], s.origin[1], s.scale)
+        self._rects = rects
         events = []
-        if net.n_categories > n_before:
-            new = self.rects()[n_before:].tolist()
-            for rect in new:
-                events.append(MapEvent("created", self._next_id, tuple(rect)))
-                self.far_ids.append(self._next_id)
-                self._next_id += 1
+        for rect in rects[n_before:].tolist():
+            events.append(MapEvent("created", self._next_id, tuple(rect)))
+            self.far_ids.append(self._next_id)
+            self._next_id += 1
         if len(touched):
             ids = self.far_ids
             events += [MapEvent("grown", ids[j], tuple(rect))
-                       for j, rect in zip(touched.tolist(), self.rects()[touched].tolist(),
-                                          strict=True)]
+                       for j, rect in zip(touched.tolist(), rects[touched].tolist(), strict=True)]
         return events
 
     def _perceive_removals(self, step: Step, laser: Pose2D) -> list[MapEvent]:
@@ -233,6 +217,9 @@ class MapLearner:
             self.far_ids.pop()
 
 
+_NO_BOXES = np.empty((0, 4))
+
+
 @njit(cache=True)
 def _world_boxes(w, n, ox, oy, scale):
     """World boxes (x0, y0, x1, y1) of the first n complement-coded 2-D categories.
@@ -241,11 +228,40 @@ def _world_boxes(w, n, ox, oy, scale):
     """
     out = np.empty((n, 4))
     for j in range(n):
-        u0, u1 = w[j, 0], w[j, 1]
-        v0, v1 = max(1.0 - w[j, 2], u0), max(1.0 - w[j, 3], u1)
-        out[j, 0], out[j, 1] = u0 / scale + ox, u1 / scale + oy
-        out[j, 2], out[j, 3] = v0 / scale + ox, v1 / scale + oy
+        _world_box(w, j, ox, oy, scale, out)
     return out
+
+
+@njit(cache=True, inline="always")
+def _world_box(w, j, ox, oy, scale, out):
+    u0, u1 = w[j, 0], w[j, 1]
+    v0, v1 = max(1.0 - w[j, 2], u0), max(1.0 - w[j, 3], u1)
+    out[j, 0], out[j, 1] = u0 / scale + ox, u1 / scale + oy
+    out[j, 2], out[j, 3] = v0 / scale + ox, v1 / scale + oy
+
+
+@njit(cache=True)
+def _learned_boxes(kept, w, changed, n_before, n, ox, oy, scale):
+    """After learning: the categories it changed (of the n_before there were) and the world
+    boxes of all n, those of the unchanged copied from ``kept`` when it holds them (a new
+    array, so that a map handed out before stays as it was). One call, where a dozen array
+    operations had cost more than learning the scan."""
+    count = 0
+    for j in range(n_before):
+        count += changed[j]
+    touched = np.empty(count, dtype=np.int64)
+    out = np.empty((n, 4))
+    have = kept.shape[0] == n_before
+    t = 0
+    for j in range(n):
+        if j < n_before and changed[j]:
+            touched[t] = j
+            t += 1
+        if have and j < n_before and not changed[j]:
+            out[j] = kept[j]
+        else:
+            _world_box(w, j, ox, oy, scale, out)
+    return touched, out
 
 
 def pafartna(bounds, settings: Mapping[str, Any], laser_mount: Pose2D) -> MapLearner:

@@ -231,8 +231,8 @@ def slice_is_free(ox, oy, heading, x0, y0, x1, y1, angles, ranges, k0, k1, half_
 
 
 @njit(cache=True)
-def _analyse(rects, sectors, ox, oy, heading, angles, ranges, max_range, half_step, margin,
-             min_cut, actions, out):
+def _analyse(rects, sectors, ox, oy, heading, angles, directions, ranges, max_range, half_step,
+             margin, min_cut, actions, out):
     """Each FAR takes the first decision a sector makes about it (prune, shrink or split).
 
     A FAR is tried only in the sectors its angular extent (bounded from its centre and
@@ -248,8 +248,13 @@ def _analyse(rects, sectors, ox, oy, heading, angles, ranges, max_range, half_st
         tris[s] = laser_triangle(ox, oy, heading, angles[k0], angles[k1], max_range)
         mids[s] = 0.5 * (angles[k0] + angles[k1])
         halves[s] = 0.5 * abs(angles[k1] - angles[k0]) + half_step
-    # the wedge of directions a beam's footprint covers, widened past the angles' rounding
-    wedge_cos, wedge_sin = np.cos(half_step + 1e-9), np.sin(half_step + 1e-9)
+    # the wedge of directions a beam's footprint covers, widened past the angles' rounding;
+    # its edges turned from the beams' own directions (no trigonometry per beam)
+    c, s = np.cos(heading), np.sin(heading)
+    wc, ws = np.cos(half_step + 1e-9), np.sin(half_step + 1e-9)
+    edges = np.empty((4, 2))
+    edges[0, 0], edges[0, 1] = c * wc + s * ws, s * wc - c * ws  # heading less the half wedge
+    edges[1, 0], edges[1, 1] = c * wc - s * ws, s * wc + c * ws  # heading plus the half wedge
     for j in range(rects.shape[0]):
         x0, y0, x1, y1 = rects[j, 0], rects[j, 1], rects[j, 2], rects[j, 3]
         cx, cy = 0.5 * (x0 + x1) - ox, 0.5 * (y0 + y1) - oy
@@ -261,7 +266,7 @@ def _analyse(rects, sectors, ox, oy, heading, angles, ranges, max_range, half_st
         centre = np.arctan2(cy, cx) - heading
         near = np.hypot(max(x0 - ox, 0.0, ox - x1), max(y0 - oy, 0.0, oy - y1))
         if not _footprint_passes(centre, width, near, margin, angles, ranges, half_step,
-                                 ox, oy, heading, x0, y0, x1, y1, wedge_cos, wedge_sin):
+                                 ox, oy, directions, edges, x0, y0, x1, y1):
             continue
         for s in range(n_sectors):
             off = (centre - mids[s] + np.pi) % (2 * np.pi) - np.pi
@@ -290,8 +295,8 @@ def _analyse(rects, sectors, ox, oy, heading, angles, ranges, max_range, half_st
 
 
 @njit(cache=True)
-def _footprint_passes(centre, width, near, margin, angles, ranges, half_step, ox, oy, heading,
-                      x0, y0, x1, y1, wedge_cos, wedge_sin):
+def _footprint_passes(centre, width, near, margin, angles, ranges, half_step, ox, oy,
+                      directions, edges, x0, y0, x1, y1):
     """Whether a beam within ``width`` of the angle ``centre`` returns beyond the FAR's
     nearest point within its footprint, plus ``margin``: the fast "keep" for a FAR no beam
     sees past, which most FARs are.
@@ -322,18 +327,18 @@ def _footprint_passes(centre, width, near, margin, angles, ranges, half_step, ox
     for k in range(lo, hi + 1):
         r = ranges[k % n]
         if r > near + margin:  # the nearest point of the FAR bounds every beam's from below
-            bound = _footprint_near(ox, oy, heading + angles[k % n], wedge_cos, wedge_sin,
-                                    x0, y0, x1, y1, near)
+            bound = _footprint_near(ox, oy, directions[k % n], edges, x0, y0, x1, y1, near)
             if r > bound + margin - 1e-9 * (1.0 + bound):
                 return True
     return False
 
 
 @njit(cache=True)
-def _footprint_near(ox, oy, direction, wedge_cos, wedge_sin, x0, y0, x1, y1, near):
-    """The distance from (ox, oy) to the nearest point of the box within the wedge of
-    directions ``direction`` ± the wedge's half angle (given by its cosine and sine), or
-    inf if the wedge misses the box. Rounding can only make it smaller.
+def _footprint_near(ox, oy, beam, edges, x0, y0, x1, y1, near):
+    """The distance from (ox, oy) to the nearest point of the box within a beam's footprint,
+    the wedge of directions the beam's ± half a spacing, or inf if the wedge misses the box.
+    Rounding can only make it smaller. ``beam``: the beam's (cos, sin) in the sensor frame;
+    ``edges``: the sensor heading's less and plus the half wedge.
 
     The box's nearest point ``near`` away, if the wedge holds it (within a hair); else the
     nearest point of the box in the wedge lies on one of its two edges (the box and the wedge
@@ -342,15 +347,24 @@ def _footprint_near(ox, oy, direction, wedge_cos, wedge_sin, x0, y0, x1, y1, nea
     px, py = min(max(ox, x0), x1) - ox, min(max(oy, y0), y1) - oy
     if px == 0.0 and py == 0.0:
         return 0.0
-    c, s = np.cos(direction), np.sin(direction)
-    ax, ay = c * wedge_cos + s * wedge_sin, s * wedge_cos - c * wedge_sin  # clockwise edge
-    bx, by = c * wedge_cos - s * wedge_sin, s * wedge_cos + c * wedge_sin  # counter-clockwise
+    c, s = beam[0], beam[1]
+    ax, ay = c * edges[0, 0] - s * edges[0, 1], s * edges[0, 0] + c * edges[0, 1]  # clockwise
+    bx, by = c * edges[1, 0] - s * edges[1, 1], s * edges[1, 0] + c * edges[1, 1]
     hair = 1e-9 * near
     if ax * py - ay * px >= -hair and px * by - py * bx >= -hair:
         return near
     pad = 1e-9 * (1.0 + abs(x0) + abs(y0) + abs(x1) + abs(y1))
     return min(_ray_entry(ox, oy, ax, ay, x0 - pad, y0 - pad, x1 + pad, y1 + pad),
                _ray_entry(ox, oy, bx, by, x0 - pad, y0 - pad, x1 + pad, y1 + pad))
+
+
+@lru_cache(maxsize=64)
+def _beam_directions(n: int, angle_min: float, angle_increment: float) -> np.ndarray:
+    """(n, 2) cos and sin of a scan geometry's beam angles, for ``_footprint_near``."""
+    angles = angle_min + angle_increment * np.arange(n)
+    directions = np.column_stack([np.cos(angles), np.sin(angles)])
+    directions.flags.writeable = False
+    return directions
 
 
 @njit(cache=True)
@@ -420,6 +434,7 @@ def removal_decisions(rects: np.ndarray, scan: Scan, sensor: Pose2D,
         return []
     index, action, out = _decide(
         rects, sectors, sensor.x, sensor.y, sensor.theta, scan.angles_rad,
+        _beam_directions(len(scan.ranges_m), scan.angle_min, scan.angle_increment),
         np.ascontiguousarray(scan.ranges_m, dtype=np.float64),
         max(params.min_range, scan.range_min), min(scan.range_max, params.perceptual_range),
         abs(scan.angle_increment) / 2, params.removal_margin, params.min_cut)
@@ -429,8 +444,8 @@ def removal_decisions(rects: np.ndarray, scan: Scan, sensor: Pose2D,
 
 
 @njit(cache=True)
-def _decide(rects, sectors, ox, oy, heading, angles, ranges, min_range, max_range, half_step,
-            margin, min_cut):
+def _decide(rects, sectors, ox, oy, heading, angles, directions, ranges, min_range, max_range,
+            half_step, margin, min_cut):
     """``removal_decisions``' work in one call (per-call costs were most of it): the FARs the
     changes concern, as (index, action, (keep, new)) arrays.
 
@@ -448,8 +463,8 @@ def _decide(rects, sectors, ox, oy, heading, angles, ranges, min_range, max_rang
         reach[i] = rects[near[i]]
     actions = np.zeros(near.shape[0], dtype=np.int64)
     out = np.zeros((near.shape[0], 2, 4))
-    _analyse(reach, sectors, ox, oy, heading, angles, free, max_range, half_step, margin,
-             min_cut, actions, out)
+    _analyse(reach, sectors, ox, oy, heading, angles, directions, free, max_range, half_step,
+             margin, min_cut, actions, out)
     count = 0
     for i in range(near.shape[0]):
         count += actions[i] != KEEP
