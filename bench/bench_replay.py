@@ -1,7 +1,7 @@
 """Replay speed: a 10 Hz log of 360-beam scans through each model, metrics at 1 s included.
 
     python bench/bench_replay.py [--repeat 1 3] [--models pafartna fartna grid] [--stages]
-                                 [--scale [RINGS ...]]
+                                 [--scale [RINGS ...]] [--baseline REV] [--best 1]
 
 The log is Experiment 2's world and routes with a 360° laser of 360 beams and 4 m range (its
 second trial driven again, so that the log is about --repeat times as long). Each replay runs
@@ -13,6 +13,11 @@ OccupancyGrid (beams traced per scan, a grid per evaluation: a replay with and w
 log after the map has first learnt rings of walls in a survey area beside the world (3 m
 rings, 12 m apart, out of the 4 m laser's reach): per-scan cost against the FARs a scan
 cannot reach.
+
+``--baseline REV`` also replays with the package as it was at git revision REV, each run right
+after this tree's (this machine's speed drifts by tens of per cent within minutes: only runs
+side by side compare), and says whether the two bundles are the same, table for table and map
+snapshot for map snapshot. ``--best K``: each row the best of K runs.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import platform
 import subprocess
 import sys
@@ -195,6 +201,40 @@ def _stages(log: Path, out: Path) -> None:
         print(f"  {name:<12} {seconds * 1e6:>7.1f}")
 
 
+SAME = """
+import sys
+from pathlib import Path
+import numpy as np
+from pafart_tools.mapfile import read_snapshots
+a, b = Path(sys.argv[1]), Path(sys.argv[2])
+tables = all((a / f).read_bytes() == (b / f).read_bytes() for f in ("timeseries.csv", "trials.csv"))
+mine, theirs = read_snapshots(a / "map.mcap"), read_snapshots(b / "map.mcap")
+maps = mine.keys() == theirs.keys() and all(np.array_equal(mine[t], theirs[t]) for t in mine)
+print("yes" if tables and maps else "NO")
+"""
+
+
+def _tree(rev: str, where: Path) -> Path:
+    """The package's files as they were at ``rev``, for a child's PYTHONPATH."""
+    root = Path(__file__).resolve().parent.parent
+    tree = where / f"tree-{rev}"
+    tree.mkdir()
+    archive = subprocess.run(["git", "-C", str(root), "archive", rev, "pafart_tools"],
+                             check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    return tree
+
+
+def _replay(log: Path, out: Path, model: str, tree: Path | None) -> dict:
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(tree), env.get("PYTHONPATH", "")])
+    result = subprocess.run([sys.executable, "-c", CHILD, str(log), str(out), model],
+                            capture_output=True, text=True, check=True, env=env,
+                            cwd=out.parent)  # not the repository: -c imports from the cwd
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, nargs="+", default=[1, 3])
@@ -205,29 +245,48 @@ def main() -> None:
                         help="also time pafartna's per-scan cost after surveying this many "
                         "rings of walls out of the log's reach (default 0 60 640: N ~ 130, "
                         "1,300, 13,000)")
+    parser.add_argument("--baseline", metavar="REV",
+                        help="also replay with the package at git REV, side by side")
+    parser.add_argument("--best", type=int, default=1, metavar="K",
+                        help="each row the best of K runs (default 1)")
     args = parser.parse_args()
     if args.scale == []:
         args.scale = [0, 60, 640]
     print(f"# {platform.machine()}, Python {platform.python_version()}; one core, 10 Hz log, "
-          "360 beams, 4 m")
-    header = (f"{'model':<9} {'scans':>6} {'log s':>6} {'replay s':>8} {'x realtime':>10} "
-              f"{'map Mpts/s':>10} {'us/scan':>8} {'peak MB':>8} {'N':>6}")
+          f"360 beams, 4 m; best of {args.best}")
+    header = (f"{'model':<9} {'code':<8} {'scans':>6} {'log s':>6} {'replay s':>8} "
+              f"{'x realtime':>10} {'map Mpts/s':>10} {'us/scan':>8} {'peak MB':>8} {'N':>6}"
+              + (f" {'same':>5}" if args.baseline else ""))
     print(header)
     print("-" * len(header))
     with tempfile.TemporaryDirectory() as tmp:
+        codes = [("this", None)]
+        if args.baseline:
+            codes.append((args.baseline[:8], _tree(args.baseline, Path(tmp))))
         for repeat in args.repeat:
             log = Path(tmp) / f"log{repeat}.mcap"
             scans = _log(log, repeat)
             for model in args.models:
-                out = subprocess.run([sys.executable, "-c", CHILD, str(log),
-                                      str(Path(tmp) / f"{model}{repeat}"), model],
-                                     capture_output=True, text=True, check=True)
-                s = json.loads(out.stdout.strip().splitlines()[-1])
-                log_s = s["replay_seconds"] * s["realtime_factor"]
-                print(f"{model:<9} {scans:>6} {log_s:>6.0f} {s['replay_seconds']:>8.3f} "
-                      f"{s['realtime_factor']:>10.0f} {s['mapping_pts_per_s'] / 1e6:>10.2f} "
-                      f"{1e6 / s['mapping_scans_per_s']:>8.1f} {s['peak_rss_mb']:>8.0f} "
-                      f"{s['n_categories']:>6.0f}")
+                best: dict[str, dict] = {}
+                for _ in range(args.best):
+                    for name, tree in codes:
+                        s = _replay(log, Path(tmp) / f"{model}{repeat}-{name}", model, tree)
+                        if name not in best or s["replay_seconds"] < best[name]["replay_seconds"]:
+                            best[name] = s
+                for name, _ in codes:
+                    s = best[name]
+                    log_s = s["replay_seconds"] * s["realtime_factor"]
+                    same = ""
+                    if args.baseline and name != "this":
+                        same = subprocess.run(
+                            [sys.executable, "-c", SAME, str(Path(tmp) / f"{model}{repeat}-this"),
+                             str(Path(tmp) / f"{model}{repeat}-{name}")], capture_output=True,
+                            text=True, check=True, cwd=tmp).stdout.strip()
+                    print(f"{model:<9} {name:<8} {scans:>6} {log_s:>6.0f} "
+                          f"{s['replay_seconds']:>8.3f} {s['realtime_factor']:>10.0f} "
+                          f"{s['mapping_pts_per_s'] / 1e6:>10.2f} "
+                          f"{1e6 / s['mapping_scans_per_s']:>8.1f} {s['peak_rss_mb']:>8.0f} "
+                          f"{s['n_categories']:>6.0f}" + (f" {same:>5}" if args.baseline else ""))
         if args.stages:
             _stages(Path(tmp) / f"log{args.repeat[0]}.mcap", Path(tmp) / "stages")
         if args.scale:
