@@ -52,7 +52,7 @@ def record(
     summary = SimSummary()
     records = simulate_batches(sc, seed, summary)
     mount = Pose2D(*sc.laser.mount)
-    with LogWriter(output, scenario_metadata(sc, seed), laser_mount=mount, engine="sdk") as log:
+    with LogWriter(output, scenario_metadata(sc, seed), laser_mount=mount, engine="mcap") as log:
         log.write_static_tf()
         for item in records:
             log.write_record(item)

@@ -120,12 +120,19 @@ def test_bulk_encoders_equal_one_by_one() -> None:
     scans = codecs.encode_laser_scans(batch.laser_template, batch.stamps_ns, batch.laser)
     odom, tf, truth = codecs.encode_motion(batch.stamps_ns, batch.truth, batch.odom)
     ts = codecs.typestore()
+    alone, tf_alone = codecs.encode_odometry_many(batch.stamps_ns, batch.odom)  # no truth
     for k, step in enumerate(steps):
-        assert scans[k] == codecs.encode_laser_scan(step.laser)
-        assert odom[k] == codecs.encode_odometry(step.stamp_ns, step.odom)
-        assert truth[k] == codecs.encode_pose_stamped(step.stamp_ns, step.truth)
-        transforms = ts.deserialize_cdr(tf[k], "tf2_msgs/msg/TFMessage").transforms
+        assert scans[k].tobytes() == codecs.encode_laser_scan(step.laser)
+        assert odom[k].tobytes() == alone[k].tobytes() == codecs.encode_odometry(step.stamp_ns,
+                                                                                 step.odom)
+        assert truth[k].tobytes() == codecs.encode_pose_stamped(step.stamp_ns, step.truth)
+        transforms = ts.deserialize_cdr(tf[k].tobytes(), "tf2_msgs/msg/TFMessage").transforms
+        assert [(t.header.frame_id, t.child_frame_id) for t in transforms] == [
+            ("map", "odom"), ("odom", "base_link")]
         assert transforms[1].transform.translation.x == step.odom.x
+        assert transforms[0].header.stamp.nanosec == step.stamp_ns % 1_000_000_000
+        assert tf_alone[k].tobytes() == codecs.encode_tf(step.stamp_ns, [
+            ("odom", "base_link", step.odom)])
 
 
 def _payloads(path: Path) -> list[tuple[str, int, bytes]]:

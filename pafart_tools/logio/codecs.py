@@ -121,21 +121,46 @@ def decode_laser_scan(data: bytes | memoryview) -> Scan:
                 float(range_min), float(range_max), frame, intensities, float(scan_time))
 
 
-def encode_laser_scans(template: Scan, stamps_ns: np.ndarray, ranges: np.ndarray) -> list[bytes]:
-    """``encode_laser_scan`` for many scans sharing ``template``'s angles, limits and frame."""
+def encode_laser_scans(template: Scan, stamps_ns: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+    """``encode_laser_scan`` for many scans sharing ``template``'s angles, limits and frame:
+    one row of bytes per message (``rows[k].tobytes()``)."""
     n_beams = ranges.shape[1]
     angle_max = template.angle_min + template.angle_increment * max(n_beams - 1, 0)
     frame = _string(template.frame_id, 0)
     fields = _SCAN_FIELDS.pack(template.angle_min, angle_max, template.angle_increment, 0.0,
                                0.0, template.range_min, template.range_max, n_beams)
-    data = np.ascontiguousarray(ranges, dtype="<f4").tobytes()
-    width = 4 * n_beams
-    pack = _STAMP.pack
-    out = []
-    for k, stamp in enumerate(stamps_ns.tolist()):
-        sec, nsec = divmod(stamp, 1_000_000_000)
-        out.append(b"".join((_HEADER, pack(sec, nsec), frame, fields,
-                             data[k * width : (k + 1) * width], b"\x00\x00\x00\x00")))
+    head = len(_HEADER) + _STAMP.size + len(frame) + len(fields)
+    return _rows(_HEADER + bytes(_STAMP.size) + frame + fields + bytes(4 * n_beams + 4),
+                 [(len(_HEADER), _stamps(stamps_ns)),
+                  (head, np.ascontiguousarray(ranges, dtype="<f4"))])
+
+
+def _rows(template: bytes, fields: list[tuple[int, np.ndarray]]) -> np.ndarray:
+    """Messages of one layout as rows: copies of ``template`` with each field's values, one
+    row of them per message, written at its offset. Why: one array operation per field,
+    where packing and joining each message had cost more than writing it."""
+    count = len(fields[0][1])
+    rows = np.empty((count, len(template)), dtype=np.uint8)
+    rows[:] = np.frombuffer(template, dtype=np.uint8)
+    for at, values in fields:
+        raw = np.ascontiguousarray(values).view(np.uint8).reshape(count, -1)
+        rows[:, at:at + raw.shape[1]] = raw
+    return rows
+
+
+def _stamps(stamps_ns: np.ndarray) -> np.ndarray:
+    """builtin_interfaces/Time (sec, nanosec) of each stamp."""
+    stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
+    out = np.empty(len(stamps_ns), dtype=[("sec", "<i4"), ("nsec", "<u4")])
+    out["sec"], out["nsec"] = stamps_ns // 1_000_000_000, stamps_ns % 1_000_000_000
+    return out
+
+
+def _poses(pose: np.ndarray) -> np.ndarray:
+    """geometry_msgs/Pose (position x, y, 0; orientation 0, 0, sin θ/2, cos θ/2) of (n, 3)."""
+    out = np.zeros((len(pose), 7), dtype="<f8")
+    out[:, 0], out[:, 1] = pose[:, 0], pose[:, 1]
+    out[:, 5], out[:, 6] = np.sin(pose[:, 2] / 2), np.cos(pose[:, 2] / 2)
     return out
 
 
@@ -242,62 +267,53 @@ def encode_path(stamp_ns: int, frame_id: str, stamps_ns: np.ndarray, poses: np.n
 
 
 def encode_motion(stamps_ns: np.ndarray, truth: np.ndarray, odom: np.ndarray
-                  ) -> tuple[list[bytes], list[bytes], list[bytes]]:
-    """Odometry, TF (map→odom, odom→base_link) and ground-truth PoseStamped for many steps.
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Odometry, TF (map→odom, odom→base_link) and ground-truth PoseStamped for many steps,
+    a row of bytes per message.
 
     truth, odom: (n, 3) x, y, theta. The same bytes as ``encode_odometry``, ``encode_tf`` and
-    ``encode_pose_stamped`` one by one, with the trigonometry done in bulk.
+    ``encode_pose_stamped`` one by one, in bulk.
     """
     dtheta = truth[:, 2] - odom[:, 2]
     c, s = np.cos(dtheta), np.sin(dtheta)
     map_odom = np.stack([truth[:, 0] - (c * odom[:, 0] - s * odom[:, 1]),
                          truth[:, 1] - (s * odom[:, 0] + c * odom[:, 1]),
                          np.arctan2(s, c)], 1)
-    rows = []
-    for pose in (odom, truth, map_odom):
-        rows.append(np.stack([pose[:, 0], pose[:, 1], np.sin(pose[:, 2] / 2),
-                              np.cos(pose[:, 2] / 2)], 1).tolist())
-    odom_frame, base, map_frame = _string("odom", 0), _string("base_link", 0), _string("map", 0)
-    # Offsets after the encapsulation header: stamp (8) + frame string, then 8-alignment.
-    odom_pad = _pad8(8 + len(odom_frame) + len(base))
+    t, o = _stamps(stamps_ns), _poses(odom)
+    odom_msgs, tf_msgs = _odometry_rows(t, o, [("map", _poses(map_odom))])
+    map_frame = _string("map", 0)
     truth_pad = _pad8(8 + len(map_frame))
-    tf_first_pad = _pad8(4 + 8 + len(map_frame) + len(odom_frame))
-    tf_second_pad = _pad8(4 + 8 + len(map_frame) + len(odom_frame) + len(tf_first_pad) + 56
-                          + 8 + len(odom_frame) + len(base))
-    two = struct.pack("<I", 2)
-    pack_pose, pack_stamp = _POSE.pack, _STAMP.pack
-    odom_msgs, tf_msgs, truth_msgs = [], [], []
-    for stamp, (ox, oy, oz, ow), (tx, ty, tz, tw), (mx, my, mz, mw) in zip(
-        stamps_ns.tolist(), *rows, strict=True
-    ):
-        t = pack_stamp(*divmod(stamp, 1_000_000_000))
-        o = pack_pose(ox, oy, 0.0, 0.0, 0.0, oz, ow)
-        odom_msgs.append(b"".join((_HEADER, t, odom_frame, base, odom_pad, o, _ODOM_STILL)))
-        tf_msgs.append(b"".join((_HEADER, two, t, map_frame, odom_frame, tf_first_pad,
-                                 pack_pose(mx, my, 0.0, 0.0, 0.0, mz, mw),
-                                 t, odom_frame, base, tf_second_pad, o)))
-        truth_msgs.append(b"".join((_HEADER, t, map_frame, truth_pad,
-                                    pack_pose(tx, ty, 0.0, 0.0, 0.0, tz, tw))))
+    at = len(_HEADER) + 8 + len(map_frame) + len(truth_pad)
+    truth_msgs = _rows(_HEADER + bytes(8) + map_frame + truth_pad + bytes(_POSE.size),
+                       [(len(_HEADER), t), (at, _poses(truth))])
     return odom_msgs, tf_msgs, truth_msgs
 
 
 def encode_odometry_many(stamps_ns: np.ndarray, odom: np.ndarray
-                         ) -> tuple[list[bytes], list[bytes]]:
+                         ) -> tuple[np.ndarray, np.ndarray]:
     """Odometry and TF (odom→base_link only) for many steps of a log without ground truth."""
-    rows = np.stack([odom[:, 0], odom[:, 1], np.sin(odom[:, 2] / 2),
-                     np.cos(odom[:, 2] / 2)], 1).tolist()
+    return _odometry_rows(_stamps(stamps_ns), _poses(odom), [])
+
+
+def _odometry_rows(t: np.ndarray, o: np.ndarray, before: list[tuple[str, np.ndarray]]
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Odometry (odom → base_link, still) and a TFMessage of the transforms ``before`` (parent
+    frame, poses; child odom) then odom → base_link, as rows."""
     odom_frame, base = _string("odom", 0), _string("base_link", 0)
     odom_pad = _pad8(8 + len(odom_frame) + len(base))
-    tf_pad = _pad8(4 + 8 + len(odom_frame) + len(base))
-    one = struct.pack("<I", 1)
-    pack_pose, pack_stamp = _POSE.pack, _STAMP.pack
-    odom_msgs, tf_msgs = [], []
-    for stamp, (ox, oy, oz, ow) in zip(stamps_ns.tolist(), rows, strict=True):
-        t = pack_stamp(*divmod(stamp, 1_000_000_000))
-        o = pack_pose(ox, oy, 0.0, 0.0, 0.0, oz, ow)
-        odom_msgs.append(b"".join((_HEADER, t, odom_frame, base, odom_pad, o, _ODOM_STILL)))
-        tf_msgs.append(b"".join((_HEADER, one, t, odom_frame, base, tf_pad, o)))
-    return odom_msgs, tf_msgs
+    at = len(_HEADER) + 8 + len(odom_frame) + len(base) + len(odom_pad)
+    odom_msgs = _rows(_HEADER + bytes(8) + odom_frame + base + odom_pad + bytes(_POSE.size)
+                      + _ODOM_STILL, [(len(_HEADER), t), (at, o)])
+    template = _HEADER + struct.pack("<I", len(before) + 1)
+    fields = []
+    for parent, pose in [*before, (None, o)]:
+        names = (_string(parent, 0) + odom_frame) if parent is not None else odom_frame + base
+        fields.append((len(template), t))
+        template += bytes(8) + names
+        template += _pad8(len(template) - len(_HEADER))
+        fields.append((len(template), pose))
+        template += bytes(_POSE.size)
+    return odom_msgs, _rows(template, fields)
 
 
 # ---- visualization_msgs/msg/MarkerArray ------------------------------------------------------

@@ -12,6 +12,7 @@ its own partial (``recording=``): a kill leaves it, complete up to the last ``fl
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import math
 import os
@@ -43,9 +44,10 @@ class LogWriter:
     ``recording``: write there instead of a hidden temporary file, and never remove it on an
     error; it must not exist yet (an earlier recording that was killed is never replaced).
 
-    ``engine``: ``"mcap"`` (the mcap package's writer) or ``"sdk"`` (foxglove-sdk's, in Rust:
-    several times faster per message, for logs written in bulk; its messages' sequence
-    numbers and publish times are its own, and its header names it as the library).
+    ``engine``: ``"mcap"`` (the mcap package's writer; ``write_batch`` adds a batch's messages
+    to the chunk in bulk) or ``"sdk"`` (foxglove-sdk's, in Rust: several times faster per
+    message, for logs written step by step; its messages' sequence numbers and publish times
+    are its own, and its header names it as the library).
     ``chunk_size``: bytes of messages per chunk before compression (the mcap engine's; a
     bundle's map.mcap takes 16 MB chunks so that zstd finds each grid's repeat of the last).
     """
@@ -74,7 +76,7 @@ class LogWriter:
     # ---- lifetime --------------------------------------------------------------------------
 
     def open(self) -> LogWriter:
-        from mcap.writer import CompressionType, Writer
+        from mcap.writer import CompressionType
 
         if self._writer is not None:
             raise LogError(f"{self.path}: writer is already open")
@@ -102,8 +104,9 @@ class LogWriter:
             if self._engine == "sdk" and not isinstance(self._file, _Unseekable):
                 self._writer = _SdkWriter(self._file, self._compression)
             else:
-                self._writer = Writer(self._file, chunk_size=self._chunk_size,
-                                      compression=CompressionType[self._compression.upper()])
+                self._writer = _bulk_writer_class()(
+                    self._file, chunk_size=self._chunk_size,
+                    compression=CompressionType[self._compression.upper()])
             self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")
             if self._metadata is not None:  # None: the caller copies a log's own record
                 self.update_metadata(self._metadata)
@@ -236,11 +239,17 @@ class LogWriter:
             if topic not in self._channels:
                 self._register(topic)
         channels = [self._channels[topic] for topic, _ in streams]
-        add = self._writer.add_message
         sequence = self._sequence
+        add_rows = getattr(self._writer, "add_rows", None)
+        if add_rows is not None:
+            add_rows(channels, [sequence[c] for c in channels], stamps, [m for _, m in streams])
+            for channel in channels:
+                sequence[channel] += len(stamps)
+            return
+        add = self._writer.add_message
         for k, stamp in enumerate(stamps.tolist()):
             for channel, (_, messages) in zip(channels, streams, strict=True):
-                add(channel, stamp, messages[k], stamp, sequence[channel])
+                add(channel, stamp, messages[k].tobytes(), stamp, sequence[channel])
                 sequence[channel] += 1
 
     def write_world(self, update: WorldUpdate) -> None:
@@ -283,6 +292,120 @@ class LogWriter:
             self.write_world(record)
         else:
             self.write_event(record)
+
+
+@functools.cache
+def _bulk_writer_class() -> type:
+    """mcap's Writer with ``add_rows`` (mcap is imported when a log is first written)."""
+    from mcap.writer import Writer
+
+    class BulkWriter(Writer):
+        """mcap's Writer, with rows of messages added to the chunk in bulk.
+
+        Why: ``add_message`` builds a record object and writes it field by field, about 5 µs a
+        message here, and a recorded step is five messages; ``add_rows`` builds a batch's
+        records with numpy, one array operation per field (bench/bench_record.py shows it).
+        The chunks, message indexes and summary are mcap's own.
+        """
+
+        def add_rows(self, channels: list[int], first_sequences: list[int], stamps: np.ndarray,
+                     streams: list[np.ndarray]) -> None:
+            """Row k: message k of each stream (a row of bytes) on its channel at
+            ``stamps[k]`` (log and publish time), sequences counting up from
+            ``first_sequences``, in row order; a chunk is closed where the next row would take
+            it past the chunk size."""
+            rows = len(stamps)
+            if not rows:
+                return
+            sizes = [messages.shape[1] for messages in streams]
+            width = sum(_MESSAGE_HEADER.itemsize + size for size in sizes)
+            block = np.empty((rows, width), dtype=np.uint8)
+            stamps = np.asarray(stamps, dtype="<u8")
+            at = 0
+            for channel, first, size, messages in zip(channels, first_sequences, sizes, streams,
+                                                       strict=True):
+                header = np.empty(rows, dtype=_MESSAGE_HEADER)
+                header["opcode"] = 0x05
+                header["length"] = _MESSAGE_HEADER.itemsize - 9 + size
+                header["channel"] = channel
+                header["sequence"] = (first + np.arange(rows)) & 0xFFFFFFFF
+                header["log_time"] = header["publish_time"] = stamps
+                block[:, at:at + _MESSAGE_HEADER.itemsize] = header.view(np.uint8).reshape(
+                    rows, -1)
+                data = at + _MESSAGE_HEADER.itemsize
+                block[:, data:data + size] = messages
+                at = data + size
+            starts = np.cumsum([0] + [_MESSAGE_HEADER.itemsize + size for size in sizes[:-1]])
+            done = 0
+            while done < rows:
+                builder = self._Writer__chunk_builder
+                room = max(1, (self._Writer__chunk_size - builder.count) // width)
+                part = slice(done, min(rows, done + room))
+                self._add_block(builder, channels, stamps[part], block[part], starts)
+                done = part.stop
+                if builder.count + width > self._Writer__chunk_size:
+                    self._Writer__finalize_chunk()
+
+        def _add_block(self, builder, channels: list[int], stamps: np.ndarray,
+                       block: np.ndarray, starts: np.ndarray) -> None:
+            """Rows of records into the chunk in progress, with their index entries and the
+            statistics ``add_message`` would have kept."""
+            rows, width = block.shape
+            base = builder.count
+            builder.record_writer.write(np.ascontiguousarray(block).data)
+            start, end = int(stamps.min()), int(stamps.max())
+            stats = self._Writer__statistics
+            for counter, empty in ((builder, builder.num_messages == 0),
+                                   (stats, stats.message_count == 0)):
+                counter.message_start_time = start if empty else min(counter.message_start_time,
+                                                                      start)
+                counter.message_end_time = max(counter.message_end_time, end)
+            builder.num_messages += rows * len(channels)
+            stats.message_count += rows * len(channels)
+            row_starts = base + width * np.arange(rows, dtype=np.uint64)
+            for channel, offset in zip(channels, starts.tolist(), strict=True):
+                stats.channel_message_counts[channel] += rows
+                index = builder.message_indices.get(channel)
+                if index is None:
+                    index = builder.message_indices[channel] = _message_index_class()(
+                        channel_id=channel, records=[])
+                if not hasattr(index, "add_block"):  # mcap's own, for a message added alone
+                    index.records.extend(zip(stamps.tolist(), (row_starts + offset).tolist(),
+                                             strict=True))
+                else:
+                    index.add_block(stamps, row_starts + np.uint64(offset))
+
+    return BulkWriter
+
+
+@functools.cache
+def _message_index_class() -> type:
+    """mcap's MessageIndex, written with one array operation: mcap's writes two integers
+    per message, which took more time than the batch's messages themselves."""
+    from mcap.opcode import Opcode
+    from mcap.records import MessageIndex
+
+    class BulkMessageIndex(MessageIndex):
+        def add_block(self, stamps: np.ndarray, offsets: np.ndarray) -> None:
+            self.__dict__.setdefault("blocks", []).append(np.column_stack([stamps, offsets]))
+
+        def write(self, stream) -> None:
+            parts = [*self.__dict__.get("blocks", []),
+                     np.asarray(self.records, dtype="<u8").reshape(-1, 2)]  # add_message's
+            entries = np.concatenate(parts).astype("<u8")
+            entries = entries[np.argsort(entries[:, 1], kind="stable")]  # in file order
+            stream.start_record(Opcode.MESSAGE_INDEX)
+            stream.write2(self.channel_id)
+            stream.write4(entries.nbytes)
+            stream.write(entries.tobytes())
+            stream.finish_record()
+
+    return BulkMessageIndex
+
+
+# opcode, record length, channel id, sequence, log time, publish time: a Message record's start
+_MESSAGE_HEADER = np.dtype([("opcode", "u1"), ("length", "<u8"), ("channel", "<u2"),
+                            ("sequence", "<u4"), ("log_time", "<u8"), ("publish_time", "<u8")])
 
 
 class _KeptError:
