@@ -258,7 +258,8 @@ def test_initial_partition_halves_every_cell_but_the_goal() -> None:
 @given(splits=st.integers(0, 60), seed=st.integers(0, 2**31 - 1), unit=st.booleans())
 def test_array_minimax_equals_the_reference(splits: int, seed: int, unit: bool) -> None:
     """PartiGame.values (numba, arrays) gives minimax_costs's J_WC exactly, on random
-    partitions with random outcomes (stuck ones included)."""
+    partitions with random outcomes (stuck ones included, and records of pairs that are no
+    action)."""
     rng = np.random.default_rng(seed)
     game = PartiGame((0.0, 0.0, 7.2, 7.0), GOAL, min_cell_size=0.01, unit_cost=unit)
     for _ in range(splits):
@@ -269,6 +270,10 @@ def test_array_minimax_equals_the_reference(splits: int, seed: int, unit: bool) 
         for j in sorted(game.partition.neighbours(i)):
             for _ in range(int(rng.integers(0, 3))):
                 game.outcomes.add(i, j, int(rng.choice([i, j, *cells])))
+    for _ in range(int(rng.integers(0, 4))):  # records of pairs that are not neighbours:
+        i, j = (int(c) for c in rng.choice(cells, 2))  # no action, ignored by both
+        if j != i and j not in game.partition.neighbours(i):
+            game.outcomes.add(i, j, int(rng.choice(cells)))
     if splits:
         game.outcomes.forget([int(rng.choice(cells))])
     expected = minimax_costs(cells, game.partition.neighbours, game.outcomes, game.goal_cell,
@@ -313,3 +318,11 @@ def test_outcome_triples_are_the_records_exactly(adds, forget) -> None:
     pairs_hit = {(i, j) for i, j, k in expected if {i, j, k} & forget}
     assert kept == {(i, j, k) for i, j, k in expected if (i, j) not in pairs_hit}
     assert sorted(map(tuple, outcomes.triples().tolist())) == sorted(kept)
+
+
+def test_outcomes_repr_shows_the_records_not_the_array_kept_beside_them() -> None:
+    outcomes = Outcomes()
+    outcomes.add(1, 2, 3)
+    text = repr(outcomes)
+    assert "records={(1, 2): {3: None}}" in text and "_triples" not in text and \
+        "_n_triples" not in text
