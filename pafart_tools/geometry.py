@@ -8,7 +8,9 @@ floating-point rounding: no sampling, no grids.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 __all__ = [
     "Scaling",
@@ -129,39 +131,52 @@ def cast_rays(
     return out
 
 
-def _ray_circle(p: np.ndarray, d: np.ndarray, centres: np.ndarray, r: float) -> np.ndarray:
-    rel = centres - p
-    b = rel @ d
-    c = np.einsum("ij,ij->i", rel, rel) - r * r
-    disc = b * b - c
-    with np.errstate(invalid="ignore"):
-        t = b - np.sqrt(disc)
-    t = np.where(c <= 0.0, 0.0, t)
-    return np.where((disc >= 0.0) & ((b >= 0.0) | (c <= 0.0)), np.maximum(t, 0.0), np.inf)
-
-
 def disc_clearance(position, heading: float, radius: float, boxes: np.ndarray, bounds) -> float:
     """How far a disc of ``radius`` at ``position`` can move along ``heading`` before touching.
 
     Exact: a box grown by a disc is the union of two grown boxes and four corner circles.
     """
-    p = np.asarray(position, dtype=np.float64)
-    d = np.array([np.cos(heading), np.sin(heading)])
+    boxes = np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 4)
     x0, y0, x1, y1 = (float(v) for v in bounds)
-    best = float(ray_exit_distance(p, d, (x0 + radius, y0 + radius, x1 - radius, y1 - radius)))
-    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    if len(boxes):
-        r = radius
-        grown_x = boxes + np.array([-r, 0.0, r, 0.0])
-        grown_y = boxes + np.array([0.0, -r, 0.0, r])
-        corners = boxes[:, [0, 1, 0, 3, 2, 1, 2, 3]].reshape(-1, 2)
-        best = min(
-            best,
-            float(ray_box_distance(p, d, grown_x)),
-            float(ray_box_distance(p, d, grown_y)),
-            float(_ray_circle(p, d, corners, r).min()),
-        )
+    return float(_disc_clearance(float(position[0]), float(position[1]), float(heading),
+                                 float(radius), boxes, x0, y0, x1, y1))
+
+
+@njit(cache=True)
+def _disc_clearance(px, py, heading, radius, boxes, x0, y0, x1, y1):
+    """``disc_clearance`` in one call (it was some forty array operations, a third of the
+    simulator's time). The corner circles' b = (c − p)·d is fused-multiply-added, as numpy's
+    matrix product computed it before: the robot moves as it did, to the last bit."""
+    dx, dy = np.cos(heading), np.sin(heading)
+    lo_x, lo_y, hi_x, hi_y = x0 + radius, y0 + radius, x1 - radius, y1 - radius
+    tx = (hi_x - px) / dx if dx > 0 else ((lo_x - px) / dx if dx < 0 else np.inf)
+    ty = (hi_y - py) / dy if dy > 0 else ((lo_y - py) / dy if dy < 0 else np.inf)
+    best = max(min(tx, ty), 0.0)
+    r = radius
+    for k in range(boxes.shape[0]):
+        a0, a1, a2, a3 = boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3]
+        best = min(best, ray_box_entry(px, py, dx, dy, a0 - r, a1, a2 + r, a3))
+        best = min(best, ray_box_entry(px, py, dx, dy, a0, a1 - r, a2, a3 + r))
+        for cx, cy in ((a0, a1), (a0, a3), (a2, a1), (a2, a3)):
+            rx, ry = cx - px, cy - py
+            b = _fma(rx, dx, ry * dy)
+            c = (rx * rx + ry * ry) - r * r
+            disc = b * b - c
+            if disc >= 0.0 and (b >= 0.0 or c <= 0.0):
+                best = min(best, 0.0 if c <= 0.0 else max(b - np.sqrt(disc), 0.0))
     return best
+
+
+@intrinsic
+def _fma(typingctx, x, y, z):
+    """x·y + z rounded once (LLVM's fma: the same on every machine, in hardware or not)."""
+    def codegen(context, builder, signature, args):
+        double = ir.DoubleType()
+        fma = builder.module.declare_intrinsic("llvm.fma", [double],
+                                               ir.FunctionType(double, [double] * 3))
+        return builder.call(fma, args)
+
+    return types.float64(types.float64, types.float64, types.float64), codegen
 
 
 # ---- the laser's perceptual range A and the slice Γ (Section V) ------------------------------
