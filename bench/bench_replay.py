@@ -26,12 +26,13 @@ import argparse
 import dataclasses
 import json
 import math
-import os
 import platform
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from _baseline import environment, package_at
 
 from pafart_tools.record import record
 from pafart_tools.scenarios import builtin_scenarios
@@ -214,23 +215,9 @@ print("yes" if tables and maps else "NO")
 """
 
 
-def _tree(rev: str, where: Path) -> Path:
-    """The package's files as they were at ``rev``, for a child's PYTHONPATH."""
-    root = Path(__file__).resolve().parent.parent
-    tree = where / f"tree-{rev}"
-    tree.mkdir()
-    archive = subprocess.run(["git", "-C", str(root), "archive", rev, "pafart_tools"],
-                             check=True, capture_output=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
-    return tree
-
-
 def _replay(log: Path, out: Path, model: str, tree: Path | None) -> dict:
-    env = dict(os.environ)
-    if tree is not None:
-        env["PYTHONPATH"] = os.pathsep.join([str(tree), env.get("PYTHONPATH", "")])
     result = subprocess.run([sys.executable, "-c", CHILD, str(log), str(out), model],
-                            capture_output=True, text=True, check=True, env=env,
+                            capture_output=True, text=True, check=True, env=environment(tree),
                             cwd=out.parent)  # not the repository: -c imports from the cwd
     return json.loads(result.stdout.strip().splitlines()[-1])
 
@@ -262,7 +249,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         codes = [("this", None)]
         if args.baseline:
-            codes.append((args.baseline[:8], _tree(args.baseline, Path(tmp))))
+            codes.append((args.baseline[:8], package_at(args.baseline, Path(tmp))))
         for repeat in args.repeat:
             log = Path(tmp) / f"log{repeat}.mcap"
             scans = _log(log, repeat)
