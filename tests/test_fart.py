@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from pafart_tools.fart import PAFARTNA
@@ -460,3 +460,27 @@ def test_a_network_at_exactly_full_capacity_still_equals_full_search(rho: float,
     for op in ops:
         assert _apply(fast, op) == _apply(slow, op)
         _assert_same(fast, slow)
+
+
+@settings(max_examples=300, deadline=None)
+@given(size=st.floats(-5.0, 0.0).map(lambda e: 10.0**e), axes=st.sampled_from([1, 2, 3]))
+@example(size=1 / 1024, axes=2)  # the edge of the 1,024-cell cap
+@example(size=0.003, axes=2)  # widened, by less than 2
+def test_candidate_cells_are_as_documented(size: float, axes: int) -> None:
+    """The grid fart.py documents: cells of side D = (1 − rho)·M, widened up to 2D so that
+    the grid fits 64 Ki cells, at most 1,024 per axis (tuning only; every grid gives the full
+    search's results, which the other tests check)."""
+    from pafart_tools.fart import _grid_cells
+
+    cells = _grid_cells(size, axes)
+    assert 1 <= cells <= 1024
+    if size * 1024 <= 1.0:
+        assert cells == 1024
+        return
+    assert cells <= 1.0 / size  # no cell narrower than D
+    at_d = int(1.0 / size)
+    if at_d**axes <= 64 * 1024:
+        assert cells == at_d  # side D: it fits
+    elif cells > 1:
+        assert cells**axes <= 64 * 1024 * (1 + 1e-9) or cells == int(1.0 / (2 * size))
+        assert (cells + 2) ** axes > 64 * 1024 or cells + 1 > 1.0 / (2 * size)  # no wider
