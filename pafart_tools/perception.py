@@ -43,6 +43,7 @@ from .geometry import (
     boxes_within,
     largest_inner_subrect,
     laser_triangle,
+    ray_box_entry,
     rect_inside_triangle,
     rect_slice,
 )
@@ -252,7 +253,7 @@ def _analyse(rects, sectors, ox, oy, heading, angles, directions, ranges, max_ra
     # its edges turned from the beams' own directions (no trigonometry per beam)
     c, s = np.cos(heading), np.sin(heading)
     wc, ws = np.cos(half_step + 1e-9), np.sin(half_step + 1e-9)
-    edges = np.empty((4, 2))
+    edges = np.empty((2, 2))
     edges[0, 0], edges[0, 1] = c * wc + s * ws, s * wc - c * ws  # heading less the half wedge
     edges[1, 0], edges[1, 1] = c * wc - s * ws, s * wc + c * ws  # heading plus the half wedge
     for j in range(rects.shape[0]):
@@ -354,8 +355,8 @@ def _footprint_near(ox, oy, beam, edges, x0, y0, x1, y1, near):
     if ax * py - ay * px >= -hair and px * by - py * bx >= -hair:
         return near
     pad = 1e-9 * (1.0 + abs(x0) + abs(y0) + abs(x1) + abs(y1))
-    return min(_ray_entry(ox, oy, ax, ay, x0 - pad, y0 - pad, x1 + pad, y1 + pad),
-               _ray_entry(ox, oy, bx, by, x0 - pad, y0 - pad, x1 + pad, y1 + pad))
+    return min(ray_box_entry(ox, oy, ax, ay, x0 - pad, y0 - pad, x1 + pad, y1 + pad),
+               ray_box_entry(ox, oy, bx, by, x0 - pad, y0 - pad, x1 + pad, y1 + pad))
 
 
 @lru_cache(maxsize=64)
@@ -365,20 +366,6 @@ def _beam_directions(n: int, angle_min: float, angle_increment: float) -> np.nda
     directions = np.column_stack([np.cos(angles), np.sin(angles)])
     directions.flags.writeable = False
     return directions
-
-
-@njit(cache=True)
-def _ray_entry(ox, oy, dx, dy, x0, y0, x1, y1):
-    """Where the ray from (ox, oy) along the unit (dx, dy) enters the box; inf if it misses."""
-    near, far = 0.0, np.inf
-    for o, d, lo, hi in ((ox, dx, x0, x1), (oy, dy, y0, y1)):
-        if d == 0.0:
-            if o < lo or o > hi:
-                return np.inf
-            continue
-        t0, t1 = (lo - o) / d, (hi - o) / d
-        near, far = max(near, min(t0, t1)), min(far, max(t0, t1))
-    return near if near <= far else np.inf
 
 
 @njit(cache=True)
