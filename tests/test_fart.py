@@ -481,6 +481,7 @@ def test_candidate_cells_are_as_documented(size: float, axes: int) -> None:
     at_d = int(1.0 / size)
     if at_d**axes <= 64 * 1024:
         assert cells == at_d  # side D: it fits
-    elif cells > 1:
-        assert cells**axes <= 64 * 1024 * (1 + 1e-9) or cells == int(1.0 / (2 * size))
-        assert (cells + 2) ** axes > 64 * 1024 or cells + 1 > 1.0 / (2 * size)  # no wider
+    else:  # as many cells as fit, or of side 2D if even those would be narrower
+        fit = (64 * 1024) ** (1.0 / axes)
+        expected = fit if 1.0 / size / fit <= 2.0 else 1.0 / (2 * size)
+        assert abs(cells - int(expected)) <= 1 and cells**axes <= 64 * 1024
