@@ -483,5 +483,7 @@ def test_candidate_cells_are_as_documented(size: float, axes: int) -> None:
         assert cells == at_d  # side D: it fits
     else:  # as many cells as fit, or of side 2D if even those would be narrower
         fit = (64 * 1024) ** (1.0 / axes)
-        expected = fit if 1.0 / size / fit <= 2.0 else 1.0 / (2 * size)
-        assert abs(cells - int(expected)) <= 1 and cells**axes <= 64 * 1024
+        if 1.0 / size / fit <= 2.0:
+            assert abs(cells - int(fit)) <= 1 and cells**axes <= 64 * 1024
+        else:
+            assert abs(cells - int(1.0 / (2 * size))) <= 1
