@@ -49,7 +49,8 @@ def _assert_bounds(net: PAFARTNA) -> None:
 def _assert_index(net: PAFARTNA) -> None:
     """The candidate index as the kernel keeps it: category j is in the bucket of exactly the
     cells of its span, once each, and the span covers every cell its reach box
-    [u − r, v + r], r = |w| − rho·M, overlaps (so no point that can pass vigilance misses it);
+    [u − r, v + r], r = |w| − rho·M, overlaps (so no point that can pass vigilance misses it)
+    and no other (but for the slack added to r), inside the grid;
     buckets fit their capacity and never share pool slots; unused rows are unfiled. Equal
     results alone cannot show a stale number left in a bucket or a bucket overrunning
     another's slots."""
@@ -67,13 +68,17 @@ def _assert_index(net: PAFARTNA) -> None:
             members.setdefault(j, []).append(cell)
     for j in range(n):
         x0, x1, y0, y1 = span[j].tolist()
+        assert 0 <= x0 <= x1 < gx and 0 <= y0 <= y1 < gy
         cells = sorted(cx * gy + cy for cx in range(x0, x1 + 1) for cy in range(y0, y1 + 1))
         assert sorted(members.get(j, [])) == cells
         reach = w[j].sum() - net.rho * net.dim
         lo, hi = w[j, : net.dim] - reach, 1.0 - w[j, net.dim :] + reach
+        # and no wider than the reach box with its slack (1e-9, and a hair for |w|'s rounding)
+        slack = max(reach, 0.0) - reach + 1e-9 + 1e-12
         for axis, g, (a, b) in ((0, gx, (x0, x1)), (1, gy, (y0, y1)))[: min(net.dim, 2)]:
-            assert a <= min(max(int(np.floor(lo[axis] * g)), 0), g - 1)
-            assert b >= min(max(int(np.floor(hi[axis] * g)), 0), g - 1)
+            cell = lambda t, g=g: min(max(int(np.floor(t * g)), 0), g - 1)  # noqa: E731
+            assert cell(lo[axis] - slack) <= a <= cell(lo[axis])
+            assert cell(hi[axis]) <= b <= cell(hi[axis] + slack)
     assert (span[n:, 0] == -1).all()
 
 
@@ -487,3 +492,15 @@ def test_candidate_cells_are_as_documented(size: float, axes: int) -> None:
             assert abs(cells - int(fit)) <= 1 and cells**axes <= 64 * 1024
         else:
             assert abs(cells - int(1.0 / (2 * size))) <= 1
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("rho", [0.9, 0.99])
+def test_the_index_holds_in_every_dimension(dim: int, rho: float) -> None:
+    """The index's invariant while a network of 1, 2 or 3 dimensions learns (cells are cut
+    along the first two axes), with its categories the full search's."""
+    x = np.random.default_rng(dim).random((3000, dim))
+    fast, slow = PAFARTNA(dim=dim, rho=rho), PAFARTNA(dim=dim, rho=rho, index=False)
+    assert np.array_equal(fast.learn_many(x), slow.learn_many(x))
+    _assert_same(fast, slow)
+    _assert_index(fast)
