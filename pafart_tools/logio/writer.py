@@ -305,7 +305,9 @@ def _bulk_writer_class() -> type:
         Why: ``add_message`` builds a record object and writes it field by field, about 5 µs a
         message here, and a recorded step is five messages; ``add_rows`` builds a batch's
         records with numpy, one array operation per field (bench/bench_record.py shows it).
-        The chunks, message indexes and summary are mcap's own.
+        The chunks, message indexes and summary are mcap's own: it works on mcap 1's Writer
+        internals (its chunk builder and statistics; pyproject.toml keeps mcap below 2), and
+        tests/test_logio.py's round trips read every message back through mcap and rosbags.
         """
 
         def add_rows(self, channels: list[int], first_sequences: list[int], stamps: np.ndarray,
