@@ -80,6 +80,7 @@ def _assert_index(net: PAFARTNA) -> None:
             assert cell(lo[axis] - slack) <= a <= cell(lo[axis])
             assert cell(hi[axis]) <= b <= cell(hi[axis] + slack)
     assert (span[n:, 0] == -1).all()
+    assert net._meta[1] == net._bucket[:, 2].max()  # the largest capacity, which sizes buffers
 
 
 # ---- construction and input checks -----------------------------------------------------------
@@ -501,6 +502,10 @@ def test_the_index_holds_in_every_dimension(dim: int, rho: float) -> None:
     along the first two axes), with its categories the full search's."""
     x = np.random.default_rng(dim).random((3000, dim))
     fast, slow = PAFARTNA(dim=dim, rho=rho), PAFARTNA(dim=dim, rho=rho, index=False)
-    assert np.array_equal(fast.learn_many(x), slow.learn_many(x))
-    _assert_same(fast, slow)
-    _assert_index(fast)
+    for part in np.array_split(x, 6):
+        before, examined = fast.n_categories, fast.candidates_examined
+        assert np.array_equal(fast.learn_many(part), slow.learn_many(part))
+        # a point that resonated examined at least the category it chose
+        assert fast.candidates_examined - examined >= len(part) - (fast.n_categories - before)
+        _assert_same(fast, slow)
+        _assert_index(fast)
