@@ -464,18 +464,17 @@ def _free_intrusion_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, rea
     positive length); a beam's intervals are merged so that overlapping boxes count once.
     """
     n = ranges.shape[0]
-    longest = 0.0  # a box beyond every free part meets none
+    lengths = np.empty(n)  # each beam's free part
     for k in range(n):
         r = ranges[k]
-        longest = max(longest, max(r - tol, 0.0) if np.isfinite(r) and r <= range_max
-                      else reach)
-    near = boxes_within(ox, oy, boxes, longest)
+        lengths[k] = max(r - tol, 0.0) if np.isfinite(r) and r <= range_max else reach
+    longest = lengths.max() if n else 0.0  # a box beyond every free part meets none
+    near = boxes_within(ox, oy, boxes, max(longest, 0.0))
     m = near.shape[0]
     spans = np.empty((max(m, 1), 2))
     inside, total = 0.0, 0.0
     for k in range(n):
-        r = ranges[k]
-        length = max(r - tol, 0.0) if np.isfinite(r) and r <= range_max else reach
+        length = lengths[k]
         if length <= 0.0:
             continue
         total += length
