@@ -39,7 +39,7 @@ from pafart_tools.logio import codecs, open_log
 from pafart_tools.logio.writer import LogWriter
 from pafart_tools.mapfile import read_snapshots
 from pafart_tools.replay import replay
-from pafart_tools.types import Pose2D, Step
+from pafart_tools.types import Pose2D, Scan, Step
 
 _TIMING = {"us_per_point", "us_per_scan", "replay_seconds", "realtime_factor", "peak_rss_mb"}
 
@@ -153,6 +153,36 @@ def test_without_odometry_the_poses_come_from_tf(smoke_log: Path, tmp_path: Path
     assert len(recorded) >= 20
     for stamp, step in recorded.items():
         assert step.odom[:2] == source[stamp].odom[:2]
+
+
+def test_a_scan_older_than_every_pose_is_dropped_not_given_a_later_pose(tmp_path: Path) -> None:
+    """A subscription can take for /scan a message before it takes for /tf: the first scan's
+    pose was sent before we listened, and the next pose belongs to the next scan."""
+    from pafart_tools.live.bridge import BridgeSummary, _Session
+    from pafart_tools.live.protocol import Channel
+
+    types = {"/scan": "sensor_msgs/msg/LaserScan", "/tf": "tf2_msgs/msg/TFMessage"}
+    channels = {k: Channel(k, topic, "cdr", name, "ros2msg", codecs.msgdef(name))
+                for k, (topic, name) in enumerate(types.items(), start=1)}
+    out = tmp_path / "live.mcap"
+    session = _Session("ws://robot", out, recording_path(out), BridgeSummary("ws://robot", out),
+                       channels, None, None, 1.0)
+    ranges = np.linspace(0.5, 3.0, 90)
+    for stamp, y, topics in ((1, 0.98, ("/scan",)), (2, 1.01, ("/tf", "/scan")),
+                             (3, 1.04, ("/tf", "/scan")), (4, 1.07, ("/tf",))):
+        t = stamp * 10**8
+        payloads = {"/scan": codecs.encode_laser_scan(Scan(t, ranges, -1.5, 0.03, 0.05, 4.0,
+                                                           "laser")),
+                    "/tf": codecs.encode_tf(t, [("odom", "base_link", Pose2D(0.0, y, 0.0))])}
+        for topic in topics:
+            session.handle(1 if topic == "/scan" else 2, t, payloads[topic])
+            session.drain()
+    session.drain(final=True)
+    session.flush()
+    session.writer.close()
+    steps = _steps(out)
+    assert sorted(steps) == [2 * 10**8, 3 * 10**8] and session.summary.unposed == 1
+    assert [steps[t].odom.y for t in sorted(steps)] == [1.01, 1.04]
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])

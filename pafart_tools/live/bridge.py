@@ -7,10 +7,11 @@ log contract as ``pafart import rosbag``.
 
 Live, not after the fact: a scan is written once a pose at or after its stamp has come (held
 at most ``HOLD_S`` of log time; then the latest pose stands in), and the first one waits up to
-``MOUNT_WAIT_S`` for the mount. The log is recorded into ``NAME.recording`` beside the output,
-a chunk is closed every ``flush_every`` seconds (with a metadata record of the bounds when they
-grew), and the file is renamed into place when the recording ends; a kill leaves the recording
-complete to its last flush, for ``pafart recover``.
+``MOUNT_WAIT_S`` for the mount. Scans older than the first pose received (its pose was sent
+before the subscription took) are dropped, not given a later pose. The log is recorded into
+``NAME.recording`` beside the output, a chunk is closed every ``flush_every`` seconds (with a
+metadata record of the bounds when they grew), and the file is renamed into place when the
+recording ends; a kill leaves the recording complete to its last flush, for ``pafart recover``.
 
     from pafart_tools.live.bridge import bridge
     summary = bridge("ws://robot:8765", "hall.mcap", duration=60)
@@ -69,7 +70,7 @@ class BridgeSummary:
     messages: int = 0  # message-data frames received on the subscriptions
     malformed: int = 0  # frames or messages that did not decode: skipped
     out_of_order: int = 0  # scans not newer than the last one written: skipped
-    unposed: int = 0  # scans still waiting for their pose when the recording ended: dropped
+    unposed: int = 0  # scans older than the first pose, or still waiting for theirs at the end
     seconds: float = 0.0  # of wall time, subscribed
     log_seconds: float = 0.0  # from the first scan written to the last
     lost: str = ""  # why the connection ended early; "" when the bridge ended it
@@ -337,6 +338,9 @@ class _Session:
             if not (final or self.pose_t[-1] >= scan.stamp_ns or held > HOLD_S * 1e9):
                 return
             self.pending.popleft()
+            if scan.stamp_ns < self.pose_t[0] and self.writer is None:
+                self.summary.unposed += 1  # its pose came before we subscribed: no guessing
+                continue
             self._write(scan, interpolate_pose(np.asarray(self.pose_t),
                                                np.asarray(self.pose_xyh), scan.stamp_ns))
             self._forget_poses_before(scan.stamp_ns)
