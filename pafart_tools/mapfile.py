@@ -16,7 +16,6 @@ module is the only one that knows those encodings; read them back with
 
 from __future__ import annotations
 
-import heapq
 import json
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
@@ -31,7 +30,7 @@ from .logio import LogWriter
 from .logio import codecs as cdr
 from .occupancy import GridGeometry
 
-__all__ = ["GRID_TOPIC", "MAP_TOPIC", "METRICS_TOPIC", "MapWriter", "read_occupancy",
+__all__ = ["GRID_TOPIC", "MAP_TOPIC", "METRICS_TOPIC", "BoxIds", "MapWriter", "read_occupancy",
            "read_snapshots", "snapshot_at"]
 
 MAP_TOPIC = "/map/fars"
@@ -60,9 +59,7 @@ class MapWriter:
                                 chunk_size=_CHUNK_BYTES).open()
         self._metrics_channel: int | None = None
         self._stamps: list[int] = []  # of the snapshots, for the metrics written at the end
-        self._ids: dict[bytes, list[int]] = {}  # a box's exact bytes -> the ids of its copies
-        self._free: list[int] = []  # ids of deleted boxes, reused smallest first
-        self._next_id = 0
+        self._ids = BoxIds()
         self._changes = 0  # boxes added or deleted since the last keyframe
         self._keyframe_size = -1  # boxes in the last keyframe; -1: none written yet
 
@@ -71,7 +68,7 @@ class MapWriter:
         """The map's (N, 4) boxes x0, y0, x1, y1 at ``stamp_ns``, and its occupancy grid."""
         self._stamps.append(stamp_ns)
         rects = np.ascontiguousarray(rects, dtype="<f8").reshape(-1, 4)
-        ids, added, deleted = self._diff(rects)
+        ids, added, deleted = self._ids.diff(rects)
         self._changes += len(added) + len(deleted)
         if self._changes > KEYFRAME_AFTER * max(self._keyframe_size, 0) or \
                 self._keyframe_size < 0:
@@ -87,30 +84,6 @@ class MapWriter:
             g, grid = occupancy
             self.writer.write_raw(GRID_TOPIC, _GRID_TYPE, stamp_ns, cdr.encode_occupancy_grid(
                 stamp_ns, "map", g.resolution, (g.x0, g.y0), grid))
-
-    def _diff(self, rects: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Each box's id (an unchanged box keeps its own), the rows that are new, and the ids
-        of the boxes that went."""
-        last, now = self._ids, {}
-        ids = np.empty(len(rects), dtype=np.int64)
-        added = []
-        for row, key in enumerate(rects.view("V32").ravel().tolist()):
-            kept = last.get(key)
-            if kept:
-                ids[row] = kept.pop()
-            else:
-                ids[row] = heapq.heappop(self._free) if self._free else self._new_id()
-                added.append(row)
-            now.setdefault(key, []).append(int(ids[row]))
-        deleted = [i for gone in last.values() for i in gone]
-        for i in deleted:
-            heapq.heappush(self._free, i)
-        self._ids = now
-        return ids, np.asarray(added, dtype=np.int64), np.asarray(deleted, dtype=np.int64)
-
-    def _new_id(self) -> int:
-        self._next_id += 1
-        return self._next_id - 1
 
     def metrics(self, rows: list[dict]) -> None:
         """The evaluation rows (``t`` in seconds, metric values), one per snapshot in order, as
@@ -135,6 +108,60 @@ class MapWriter:
 
     def abort(self) -> None:
         self.writer.abort()
+
+
+class BoxIds:
+    """The marker id of each box from one snapshot to the next: a box that is still there,
+    to the bit, keeps its id (of several equal boxes, the first now takes the id of the last
+    before); a new box takes the smallest id deleted before, else the next unused one.
+
+    Arrays and sorting, not a dict of boxes: 0.4 ms per snapshot of ~130 boxes in Python was
+    a fifth of an evaluation (``bench/bench_replay.py --stages``), and grew with the map."""
+
+    def __init__(self) -> None:
+        self._keys = np.empty((0, 4), dtype=np.uint64)  # the last snapshot's boxes, as bits
+        self._ids = np.empty(0, dtype=np.int64)  # and their ids
+        self._free = np.empty(0, dtype=np.int64)  # ids of deleted boxes, ascending
+        self._next_id = 0
+
+    def diff(self, rects: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each box's id, the rows that are new, and the ids of the boxes that went (in the
+        order of the boxes before: by the first row of their value, then by row)."""
+        keys = np.ascontiguousarray(rects, dtype="<f8").reshape(-1, 4).view(np.uint64)
+        m, n = len(self._keys), len(keys)
+        both = np.concatenate([self._keys, keys])
+        order = np.lexsort((np.arange(m + n), *both.T[::-1]))
+        ranked = both[order]
+        first = np.ones(m + n, dtype=bool)  # where a run of equal boxes starts
+        first[1:] = (ranked[1:] != ranked[:-1]).any(axis=1)
+        starts = np.flatnonzero(first)
+        group = np.cumsum(first) - 1
+        # In a run the boxes before come first, then the boxes now, each by row; the k-th now
+        # matches the k-th before counted from the run's boundary backwards.
+        before = (order < m).astype(np.int64)
+        boundary = starts + np.add.reduceat(before, starts) if m + n else starts
+        mirror = 2 * boundary[group] - 1 - np.arange(m + n)
+        now = order >= m
+        matched = now & (mirror >= starts[group])
+        ids = np.empty(n, dtype=np.int64)
+        ids[order[matched] - m] = self._ids[order[mirror[matched]]]
+        added = np.sort(order[now & ~matched] - m)
+        reused = min(len(added), len(self._free))
+        ids[added[:reused]] = self._free[:reused]
+        fresh = len(added) - reused
+        ids[added[reused:]] = np.arange(self._next_id, self._next_id + fresh)
+        self._next_id += fresh
+        kept = np.zeros(m, dtype=bool)
+        kept[order[mirror[matched]]] = True
+        gone = np.flatnonzero(~kept)
+        rank = np.empty(m + n, dtype=np.int64)
+        rank[order] = np.arange(m + n)
+        first_row = order[starts]  # a run's first row before, where it had one
+        gone = gone[np.lexsort((gone, first_row[group[rank[gone]]]))]
+        deleted = self._ids[gone]
+        self._free = np.sort(np.concatenate([self._free[reused:], deleted]))
+        self._keys, self._ids = keys.copy(), ids
+        return ids, added, deleted
 
 
 @contextmanager

@@ -3,6 +3,7 @@ Foxglove's decoder (rosbags) sees the same boxes."""
 
 from __future__ import annotations
 
+import heapq
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,14 @@ from hypothesis.extra.numpy import arrays
 
 from pafart_tools import LogError
 from pafart_tools.logio import codecs
-from pafart_tools.mapfile import KEYFRAME_AFTER, MAP_TOPIC, MapWriter, read_snapshots, snapshot_at
+from pafart_tools.mapfile import (
+    KEYFRAME_AFTER,
+    MAP_TOPIC,
+    BoxIds,
+    MapWriter,
+    read_snapshots,
+    snapshot_at,
+)
 
 finite = st.floats(-1e4, 1e4, allow_nan=False)
 
@@ -101,6 +109,50 @@ def test_deltas_and_keyframes_replay_every_snapshot(tmp_path_factory, seed: int,
         assert sorted(drawn[t].values()) == _rows(boxes)
         assert np.array_equal(every[t], np.array([drawn[t][i] for i in sorted(drawn[t])]
                                                  ).reshape(-1, 4))
+
+
+class _DictIds:
+    """The id rules as first written, box by box with a dict: the reference for BoxIds."""
+
+    def __init__(self) -> None:
+        self.ids: dict[bytes, list[int]] = {}
+        self.free: list[int] = []
+        self.next_id = 0
+
+    def diff(self, rects: np.ndarray) -> tuple[list[int], list[int], list[int]]:
+        last, now, ids, added = self.ids, {}, [], []
+        for row, key in enumerate(np.ascontiguousarray(rects, "<f8").reshape(-1, 4)
+                                  .view("V32").ravel().tolist()):
+            kept = last.get(key)
+            if kept:
+                ids.append(kept.pop())
+            else:
+                if self.free:
+                    ids.append(heapq.heappop(self.free))
+                else:
+                    ids.append(self.next_id)
+                    self.next_id += 1
+                added.append(row)
+            now.setdefault(key, []).append(ids[-1])
+        deleted = [i for gone in last.values() for i in gone]
+        for i in deleted:
+            heapq.heappush(self.free, i)
+        self.ids = now
+        return ids, added, deleted
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 30), pool=st.integers(1, 8))
+def test_box_ids_follow_the_rules_box_for_box(seed: int, steps: int, pool: int) -> None:
+    """Ids, new rows and deleted ids (in order) equal the dict reference's after every snapshot
+    of maps that keep, lose, regain and duplicate boxes, -0.0 and 0.0 apart (bits decide)."""
+    rng = np.random.default_rng(seed)
+    candidates = _boxes(rng.choice([-1.0, -0.0, 0.0, 0.5, 2.0], (pool, 4)))
+    ours, reference = BoxIds(), _DictIds()
+    for _ in range(steps):
+        rects = candidates[rng.integers(0, pool, rng.integers(0, 3 * pool))]
+        ids, added, deleted = ours.diff(rects)
+        assert (ids.tolist(), added.tolist(), deleted.tolist()) == reference.diff(rects)
 
 
 def test_a_box_keeps_its_id_and_deltas_stay_small(tmp_path: Path) -> None:
