@@ -22,6 +22,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+from numba import njit, types
+from numba.typed import Dict
 
 from .bundle import json_safe
 from .errors import LogError
@@ -113,10 +115,7 @@ class MapWriter:
 class BoxIds:
     """The marker id of each box from one snapshot to the next: a box that is still there,
     to the bit, keeps its id (of several equal boxes, the first now takes the id of the last
-    before); a new box takes the smallest id deleted before, else the next unused one.
-
-    Arrays and sorting, not a dict of boxes: 0.4 ms per snapshot of ~130 boxes in Python was
-    a fifth of an evaluation (``bench/bench_replay.py --stages``), and grew with the map."""
+    before); a new box takes the smallest id deleted before, else the next unused one."""
 
     def __init__(self) -> None:
         self._keys = np.empty((0, 4), dtype=np.uint64)  # the last snapshot's boxes, as bits
@@ -127,41 +126,55 @@ class BoxIds:
     def diff(self, rects: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each box's id, the rows that are new, and the ids of the boxes that went (in the
         order of the boxes before: by the first row of their value, then by row)."""
-        keys = np.ascontiguousarray(rects, dtype="<f8").reshape(-1, 4).view(np.uint64)
-        m, n = len(self._keys), len(keys)
-        both = np.concatenate([self._keys, keys])
-        order = np.lexsort((np.arange(m + n), *both.T[::-1]))
-        ranked = both[order]
-        first = np.ones(m + n, dtype=bool)  # where a run of equal boxes starts
-        first[1:] = (ranked[1:] != ranked[:-1]).any(axis=1)
-        starts = np.flatnonzero(first)
-        group = np.cumsum(first) - 1
-        # In a run the boxes before come first, then the boxes now, each by row; the k-th now
-        # matches the k-th before counted from the run's boundary backwards.
-        before = (order < m).astype(np.int64)
-        boundary = starts + np.add.reduceat(before, starts) if m + n else starts
-        mirror = 2 * boundary[group] - 1 - np.arange(m + n)
-        now = order >= m
-        matched = now & (mirror >= starts[group])
-        ids = np.empty(n, dtype=np.int64)
-        ids[order[matched] - m] = self._ids[order[mirror[matched]]]
-        added = np.sort(order[now & ~matched] - m)
-        reused = min(len(added), len(self._free))
-        ids[added[:reused]] = self._free[:reused]
-        fresh = len(added) - reused
-        ids[added[reused:]] = np.arange(self._next_id, self._next_id + fresh)
-        self._next_id += fresh
-        kept = np.zeros(m, dtype=bool)
-        kept[order[mirror[matched]]] = True
-        gone = np.flatnonzero(~kept)
-        rank = np.empty(m + n, dtype=np.int64)
-        rank[order] = np.arange(m + n)
-        first_row = order[starts]  # a run's first row before, where it had one
-        gone = gone[np.lexsort((gone, first_row[group[rank[gone]]]))]
-        deleted = self._ids[gone]
-        self._free = np.sort(np.concatenate([self._free[reused:], deleted]))
-        self._keys, self._ids = keys.copy(), ids
+        keys = np.ascontiguousarray(rects, dtype="<f8").reshape(-1, 4).view(np.uint64).copy()
+        ids, added, deleted, self._free, self._next_id = _box_ids(
+            self._keys, self._ids, keys, self._free, self._next_id)
+        self._keys, self._ids = keys, ids
         return ids, added, deleted
+
+
+_KEY = types.UniTuple(types.uint64, 4)
+
+
+@njit(cache=True)
+def _box_ids(before, before_ids, keys, free, next_id):
+    """``BoxIds.diff`` in one kernel: each value's rows before as a stack, popped by the rows
+    now that have it; what is left was deleted. Against the same rules with a Python dict
+    (tests/test_mapfile.py's reference), per snapshot of N boxes, 5 changed: 112 against 151
+    µs at N = 130, 0.95 against 1.6 ms at 1,300, 15 against 35 ms at 13,000 (and a numpy
+    version by sorting: 374 µs, 2.0 and 22 ms)."""
+    m, n = before.shape[0], keys.shape[0]
+    top = Dict.empty(key_type=_KEY, value_type=types.int64)  # a value's last row not taken
+    first = Dict.empty(key_type=_KEY, value_type=types.int64)  # and its first row
+    below = np.empty(m, dtype=np.int64)
+    first_row = np.empty(m, dtype=np.int64)
+    for r in range(m):
+        key = (before[r, 0], before[r, 1], before[r, 2], before[r, 3])
+        below[r] = top[key] if key in top else -1  # noqa: SIM401 (numba: .get is Optional)
+        if below[r] < 0:
+            first[key] = r
+        first_row[r] = first[key]
+        top[key] = r
+    taken = np.zeros(m, dtype=np.bool_)
+    ids = np.empty(n, dtype=np.int64)
+    added = np.empty(n, dtype=np.int64)
+    count = 0
+    for r in range(n):
+        key = (keys[r, 0], keys[r, 1], keys[r, 2], keys[r, 3])
+        t = top[key] if key in top else -1  # noqa: SIM401
+        if t >= 0:
+            ids[r], taken[t], top[key] = before_ids[t], True, below[t]
+        else:
+            added[count] = r
+            count += 1
+    reused = min(count, free.shape[0])
+    for q in range(count):
+        ids[added[q]] = free[q] if q < reused else next_id + q - reused
+    gone = np.flatnonzero(~taken)
+    gone = gone[np.argsort(first_row[gone] * m + gone)]
+    deleted = before_ids[gone]
+    rest = np.sort(np.concatenate((free[reused:], deleted)))
+    return ids, added[:count], deleted, rest, next_id + count - reused
 
 
 @contextmanager
