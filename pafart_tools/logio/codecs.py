@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import math
 import struct
-from functools import cache
+from functools import cache, lru_cache
 
 import numpy as np
+from numba import njit
 
 from ..types import Pose2D, Scan
 
@@ -462,62 +463,79 @@ def _template(key: tuple, phase: int, write) -> tuple[np.ndarray, dict[str, int]
     return found
 
 
-def _copies(phase: int, key: tuple, write, fields: dict[str, np.ndarray], stamp_ns: int
-            ) -> bytes:
-    """len(values) markers in a row at ``stamp_ns``, the first at ``phase`` (its offset mod
-    8), each ``write``'s template with the given fields filled in by numpy (40× faster than
-    writing each: 2.8 against 112 ms for 2,000 boxes here).
+def _copies(phase: int, key: tuple, write, columns: list[tuple[tuple[str, ...], np.ndarray]],
+            stamp_ns: int) -> bytes:
+    """Markers in a row at ``stamp_ns``, the first at ``phase`` (its offset mod 8), each
+    ``write``'s template with its fields filled in: ``columns`` pairs field names with a
+    (count, len(names)) little-endian array of their values, one row per marker.
 
     A marker's alignment depends on where it starts, so there is one template per phase the
-    markers start at (one or two: every field is 4-aligned); the trailing padding of the last
-    marker is left off.
+    markers start at (every field is 4-aligned: the phase and the phase + 4); the trailing
+    padding of the last marker is left off. One kernel call (``_fill_markers``): a replay
+    writes a few markers per evaluation, and numpy's per-call cost had made that 0.3 ms.
     """
-    count = len(next(iter(fields.values())))
-    other = (phase + 4) % 8
-    templates = {phase: _template(key, phase, write)}
-    kinds = np.full(count, phase, dtype=np.int64)
-    if len(templates[phase][0]) % 8 and count > 1:  # the next one starts 4 further on
-        templates[other] = _template(key, other, write)
-        if len(templates[other][0]) % 8:
-            kinds[1::2] = other  # and the one after it back again
-        else:
-            kinds[1:] = other  # and there they stay
-    length = {p: len(t[0]) for p, t in templates.items()}
-    sizes = np.where(kinds == phase, length[phase], length.get(other, 0))
-    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
-    total = int(sizes.sum())
+    data = np.concatenate([np.ascontiguousarray(values).view(np.uint8).reshape(len(values), -1)
+                           for _, values in columns], axis=1)
+    names = tuple((n, values.dtype.itemsize) for group, values in columns for n in group)
     sec, nsec = divmod(stamp_ns, 1_000_000_000)
     stamp = np.frombuffer(struct.pack("<iI", sec, nsec), np.uint8)
-    body = np.zeros(total, dtype=np.uint8)
-    for p, (template, at, _, stamps) in templates.items():
-        rows = np.flatnonzero(kinds == p)
-        if not len(rows):
-            continue
-        block = np.tile(template, (len(rows), 1))
+    made = [_template(key, p, write) for p in (phase, (phase + 4) % 8)]
+    (t0, at0, pad0, stamps0), (t1, at1, pad1, stamps1) = made
+    return _fill_markers(phase, t0, _columns(tuple(at0.items()), names), np.asarray(stamps0),
+                         pad0, t1, _columns(tuple(at1.items()), names), np.asarray(stamps1),
+                         pad1, data, stamp).tobytes()
+
+
+@lru_cache(maxsize=256)
+def _columns(at: tuple[tuple[str, int], ...], names: tuple[tuple[str, int], ...]) -> np.ndarray:
+    """The template's byte offsets that ``names``' bytes (name, itemsize) fill, in order."""
+    where = dict(at)
+    return np.concatenate([where[n] + np.arange(size) for n, size in names])
+
+
+@njit(cache=True)
+def _fill_markers(phase, t0, cols0, stamps0, pad0, t1, cols1, stamps1, pad1, data, stamp):
+    """``_copies``' bytes: marker i is the template of the phase it starts at (``t0`` at
+    ``phase``, ``t1`` 4 further) with row i of ``data`` at its ``cols`` and the stamp at its
+    ``stamps``; the next one starts where it ends."""
+    total, p = 0, phase
+    for _ in range(data.shape[0]):
+        size = t0.shape[0] if p == phase else t1.shape[0]
+        total += size
+        p = (p + size) % 8
+    body = np.empty(total, dtype=np.uint8)
+    start, p, pad = 0, phase, 0
+    for i in range(data.shape[0]):
+        first = p == phase
+        template = t0 if first else t1
+        cols = cols0 if first else cols1
+        stamps = stamps0 if first else stamps1
+        size = template.shape[0]
+        body[start:start + size] = template
+        for k in range(cols.shape[0]):
+            body[start + cols[k]] = data[i, k]
         for where in stamps:
-            block[:, where:where + 8] = stamp
-        for name, values in fields.items():
-            raw = values[rows].astype(values.dtype.newbyteorder("<")).view(np.uint8).reshape(
-                len(rows), values.dtype.itemsize)
-            block[:, at[name]:at[name] + raw.shape[1]] = raw
-        body[starts[rows, None] + np.arange(len(template))] = block
-    return body[: total - templates[int(kinds[-1])][2]].tobytes()
+            body[start + where:start + where + 8] = stamp
+        pad = pad0 if first else pad1
+        start += size
+        p = (p + size) % 8
+    return body[:total - pad]
 
 
 def _marker_array(stamp_ns: int, heads: list, groups: list[tuple]) -> bytes:
     """A MarkerArray of the markers ``heads`` writes one by one, then of each group
-    (key, write, fields) filled in by :func:`_copies`."""
+    (key, write, columns) filled in by :func:`_copies`."""
     w = _Cdr()
-    w.pack("I", len(heads) + sum(len(next(iter(f.values()))) for _, _, f in groups))
+    w.pack("I", len(heads) + sum(len(columns[0][1]) for _, _, columns in groups))
     for write in heads:
         write(w, stamp_ns)
     parts = [bytes(w.buf)]
-    for key, write, fields in groups:
-        if not len(next(iter(fields.values()))):
+    for key, write, columns in groups:
+        if not len(columns[0][1]):
             continue
         end = sum(map(len, parts))
         parts.append(b"\x00" * (-end % 4))  # a marker's header is 4-aligned
-        parts.append(_copies((end + len(parts[-1])) % 8, key, write, fields, stamp_ns))
+        parts.append(_copies((end + len(parts[-1])) % 8, key, write, columns, stamp_ns))
     return _HEADER + b"".join(parts)
 
 
@@ -529,10 +547,11 @@ def encode_cube_markers(stamp_ns: int, frame_id: str, ns: str, rects: np.ndarray
     return _marker_array(stamp_ns,
         [lambda w, t: _cube(w, t, frame_id, ns, DELETEALL, rgba, height)],
         [(("cube", frame_id, ns, rgba, height),
-          lambda w, t: _cube(w, t, frame_id, ns, ADD, rgba, height), {
-            "id": np.arange(len(rects), dtype="<i4"),
-            "x": (rects[:, 0] + rects[:, 2]) / 2, "y": (rects[:, 1] + rects[:, 3]) / 2,
-            "sx": rects[:, 2] - rects[:, 0], "sy": rects[:, 3] - rects[:, 1]})])
+          lambda w, t: _cube(w, t, frame_id, ns, ADD, rgba, height), [
+            (("id",), np.arange(len(rects), dtype="<i4")[:, None]),
+            (("x", "y", "sx", "sy"), np.concatenate([(rects[:, :2] + rects[:, 2:]) / 2,
+                                                     rects[:, 2:] - rects[:, :2]], axis=1)
+             .astype("<f8"))])])
 
 
 def encode_box_markers(stamp_ns: int, frame_id: str, ns: str, ids: np.ndarray,
@@ -544,17 +563,15 @@ def encode_box_markers(stamp_ns: int, frame_id: str, ns: str, ids: np.ndarray,
     each box. Vertices hold the corners exactly (vertex 0 is (x0, y0), vertex 2 (x1, y1)), and
     two triangles compress to half the bytes of a CUBE with exact corners beside it."""
     rects = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
-    deleted = np.asarray([] if deleted is None else deleted, dtype="<i4").reshape(-1)
-    vertices = {}
-    for k, (ix, iy) in enumerate(_TRIANGLES):
-        vertices[f"v{k}x"], vertices[f"v{k}y"] = rects[:, ix], rects[:, iy]
+    deleted = np.asarray([] if deleted is None else deleted, dtype="<i4").reshape(-1, 1)
     key = (frame_id, ns, rgba, z)
     return _marker_array(stamp_ns,
         [lambda w, t: _flat_box(w, t, frame_id, ns, DELETEALL, rgba, z)] if replace else [],
         [(("delete", *key), lambda w, t: _flat_box(w, t, frame_id, ns, DELETE, rgba, z),
-          {"id": deleted}),
+          [(("id",), deleted)]),
          (("add", *key), lambda w, t: _flat_box(w, t, frame_id, ns, ADD, rgba, z),
-          {"id": np.asarray(ids, dtype="<i4").reshape(-1), **vertices})])
+          [(("id",), np.asarray(ids, dtype="<i4").reshape(-1, 1)),
+           (_VERTEX_FIELDS, rects[:, _VERTEX_COLUMNS].astype("<f8"))])])
 
 
 class _MarkerReader:
@@ -666,6 +683,8 @@ def decode_triangle_points(data: bytes | memoryview) -> np.ndarray:
 # start at (x0, y0); the readers below take (x1, y1) from the vertex that holds it.
 _OUTLINE = ((0, 1), (2, 1), (2, 1), (2, 3), (2, 3), (0, 3), (0, 3), (0, 1))  # LINE_LIST
 _TRIANGLES = ((0, 1), (2, 1), (2, 3), (0, 1), (2, 3), (0, 3))  # TRIANGLE_LIST
+_VERTEX_FIELDS = tuple(f"v{k}{axis}" for k in range(len(_TRIANGLES)) for axis in "xy")
+_VERTEX_COLUMNS = [c for pair in _TRIANGLES for c in pair]  # a box's columns, vertex by vertex
 
 
 def _box_vertices(rects: np.ndarray, corners, z: float) -> np.ndarray:
