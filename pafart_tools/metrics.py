@@ -398,12 +398,50 @@ def map_metrics(fars: np.ndarray, truth: GroundTruth, gap: float) -> dict[str, f
     }
 
 
+@njit(cache=True, inline="always")
+def _beam_windows(ox, oy, theta, angle_min, inc, n, x0, y0, x1, y1, windows):
+    """The beam index ranges [windows[w, 0], windows[w, 1]] (w < the count returned; not yet
+    clipped to the scan) whose directions can meet the box: its angular extent from the sensor
+    with one beam of slack for rounding, on every turn the scan makes (a turn earlier, for the
+    scan's wrap; later ones, for a scan of more than 360°); every beam when the sensor is in
+    the box or the scan turns clockwise. ``windows``: ``_window_rows(n, inc)`` rows."""
+    two_pi = 2.0 * np.pi
+    windows[0, 0], windows[0, 1] = 0, n - 1
+    if inc <= 0 or (x0 <= ox <= x1 and y0 <= oy <= y1):
+        return 1
+    centre = np.arctan2(0.5 * (y0 + y1) - oy, 0.5 * (x0 + x1) - ox)
+    lo, hi = np.inf, -np.inf
+    for corner in range(4):
+        cx = x0 if corner == 0 or corner == 3 else x1
+        cy = y0 if corner < 2 else y1
+        d = (np.arctan2(cy - oy, cx - ox) - centre + np.pi) % two_pi - np.pi
+        lo, hi = min(lo, d), max(hi, d)
+    start = (centre + lo - theta - angle_min) % two_pi
+    first, last = start / inc - 1.0, (start + hi - lo) / inc + 1.0
+    period = two_pi / inc
+    count = 0
+    for turn in range(-1, windows.shape[0] - 1):
+        if first + turn * period > n - 1:
+            break
+        windows[count, 0] = int(np.floor(first + turn * period))
+        windows[count, 1] = int(np.ceil(last + turn * period))
+        count += 1
+    return count
+
+
+@njit(cache=True, inline="always")
+def _window_rows(n, inc):
+    """Rows ``_beam_windows`` may fill: a turn before the scan and each turn it makes."""
+    turns = n * inc / (2.0 * np.pi) if inc > 0 else 0.0
+    return int(min(turns, n)) + 3
+
+
 @njit(cache=True)
 def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
     """Per beam k (angle theta + angle_min + k·inc): does its free part cross a box, and is its
     hit within tol of a box. A box matters only to the beams whose direction meets it grown by
-    tol, so each box tests the beams of its angular window (every beam when the sensor is in
-    it); a beam in both of a box's windows (across the scan's wrap) is tested twice, harmlessly.
+    tol, so each box tests the beams of its angular windows (every beam when the sensor is in
+    it); a beam in two of a box's windows (across the scan's wrap) is tested twice, harmlessly.
     """
     n = ranges.shape[0]
     crossing = np.zeros(n, dtype=np.bool_)
@@ -414,32 +452,15 @@ def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
         hit[k] = np.isfinite(ranges[k]) and ranges[k] <= range_max
         a = theta + (angle_min + inc * k)
         dxs[k], dys[k] = np.cos(a), np.sin(a)
-    two_pi = 2.0 * np.pi
-    windows = np.empty((2, 2), dtype=np.int64)
+    windows = np.empty((_window_rows(n, inc), 2), dtype=np.int64)
     longest = 0.0  # a box beyond every hit (and tol) is neither crossed nor near a hit
     for k in range(n):
         if hit[k]:
             longest = max(longest, ranges[k] + tol)
     for b in boxes_within(ox, oy, boxes, longest):
         x0, y0, x1, y1 = boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]
-        gx0, gy0, gx1, gy1 = x0 - tol, y0 - tol, x1 + tol, y1 + tol
-        count = 1
-        windows[0, 0], windows[0, 1] = 0, n - 1
-        if inc > 0 and not (gx0 <= ox <= gx1 and gy0 <= oy <= gy1):
-            centre = np.arctan2(0.5 * (gy0 + gy1) - oy, 0.5 * (gx0 + gx1) - ox)
-            lo, hi = np.inf, -np.inf
-            for corner in range(4):
-                cx = gx0 if corner == 0 or corner == 3 else gx1
-                cy = gy0 if corner < 2 else gy1
-                d = (np.arctan2(cy - oy, cx - ox) - centre + np.pi) % two_pi - np.pi
-                lo, hi = min(lo, d), max(hi, d)
-            start = (centre + lo - theta - angle_min) % two_pi  # 1-beam slack for rounding
-            first, last = start / inc - 1.0, (start + hi - lo) / inc + 1.0
-            period = two_pi / inc
-            windows[0, 0], windows[0, 1] = int(np.floor(first)), int(np.ceil(last))
-            windows[1, 0], windows[1, 1] = int(np.floor(first - period)), \
-                int(np.ceil(last - period))
-            count = 2
+        count = _beam_windows(ox, oy, theta, angle_min, inc, n, x0 - tol, y0 - tol, x1 + tol,
+                              y1 + tol, windows)
         for w in range(count):
             for t in range(max(windows[w, 0], 0), min(windows[w, 1], n - 1) + 1):
                 r, dx, dy = ranges[t], dxs[t], dys[t]
@@ -469,46 +490,65 @@ def _free_intrusion_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, rea
         r = ranges[k]
         lengths[k] = max(r - tol, 0.0) if np.isfinite(r) and r <= range_max else reach
     longest = lengths.max() if n else 0.0  # a box beyond every free part meets none
-    near = boxes_within(ox, oy, boxes, max(longest, 0.0))
-    m = near.shape[0]
-    spans = np.empty((max(m, 1), 2))
+    dxs, dys = np.empty(n), np.empty(n)
+    for k in range(n):
+        a = theta + (angle_min + inc * k)
+        dxs[k], dys[k] = np.cos(a), np.sin(a)
+    # Each box's ray intervals on the beams of its angular window (as _beam_kernel's), then
+    # each beam's merged: the union's parts do not depend on the order the intervals come in.
+    beams = np.empty(64, dtype=np.int64)
+    spans = np.empty((64, 2))
+    seen = np.full(n, -1, dtype=np.int64)  # the last box that tested a beam (windows overlap)
+    windows = np.empty((_window_rows(n, inc), 2), dtype=np.int64)
+    count = 0
+    for b in boxes_within(ox, oy, boxes, max(longest, 0.0)):
+        x0, y0, x1, y1 = boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]
+        for w in range(_beam_windows(ox, oy, theta, angle_min, inc, n, x0, y0, x1, y1,
+                                     windows)):
+            for k in range(max(windows[w, 0], 0), min(windows[w, 1], n - 1) + 1):
+                if seen[k] == b or lengths[k] <= 0.0:
+                    continue
+                seen[k] = b
+                lo, hi = 0.0, lengths[k]
+                for axis in range(2):
+                    o, d = (ox, dxs[k]) if axis == 0 else (oy, dys[k])
+                    b0, b1 = (x0, x1) if axis == 0 else (y0, y1)
+                    if d == 0.0:
+                        if o < b0 or o > b1:
+                            hi = -1.0
+                        continue
+                    t0, t1 = (b0 - o) / d, (b1 - o) / d
+                    if t0 > t1:
+                        t0, t1 = t1, t0
+                    lo, hi = max(lo, t0), min(hi, t1)
+                if hi > lo:
+                    if count == beams.shape[0]:
+                        beams = np.concatenate((beams, np.empty(count, dtype=np.int64)))
+                        spans = np.concatenate((spans, np.empty((count, 2))))
+                    beams[count], spans[count, 0], spans[count, 1] = k, lo, hi
+                    count += 1
     inside, total = 0.0, 0.0
     for k in range(n):
-        length = lengths[k]
-        if length <= 0.0:
-            continue
-        total += length
-        a = theta + (angle_min + inc * k)
-        dx, dy = np.cos(a), np.sin(a)
-        count = 0
-        for b in near:
-            lo, hi = 0.0, length
-            for axis in range(2):
-                o, d = (ox, dx) if axis == 0 else (oy, dy)
-                b0, b1 = (boxes[b, 0], boxes[b, 2]) if axis == 0 else (boxes[b, 1], boxes[b, 3])
-                if d == 0.0:
-                    if o < b0 or o > b1:
-                        hi = -1.0
-                    continue
-                t0, t1 = (b0 - o) / d, (b1 - o) / d
-                if t0 > t1:
-                    t0, t1 = t1, t0
-                lo, hi = max(lo, t0), min(hi, t1)
-            if hi > lo:
-                spans[count, 0], spans[count, 1] = lo, hi
-                count += 1
-        if count == 0:
-            continue
-        order = np.argsort(spans[:count, 0])
-        start, end = spans[order[0], 0], spans[order[0], 1]
-        for q in range(1, count):
-            s0, s1 = spans[order[q], 0], spans[order[q], 1]
+        if lengths[k] > 0.0:
+            total += lengths[k]
+    order = np.argsort(beams[:count], kind="mergesort")
+    q = 0
+    while q < count:  # beam by beam, in beam order as the sum was always taken
+        end_q = q
+        while end_q < count and beams[order[end_q]] == beams[order[q]]:
+            end_q += 1
+        mine = order[q:end_q]
+        by_lo = mine[np.argsort(spans[mine, 0])]
+        start, end = spans[by_lo[0], 0], spans[by_lo[0], 1]
+        for p in range(1, by_lo.shape[0]):
+            s0, s1 = spans[by_lo[p], 0], spans[by_lo[p], 1]
             if s0 > end:
                 inside += end - start
                 start, end = s0, s1
             else:
                 end = max(end, s1)
         inside += end - start
+        q = end_q
     return inside, total
 
 

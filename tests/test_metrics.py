@@ -6,10 +6,14 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numba import njit
 
-from pafart_tools.geometry import ray_box_distance
+from pafart_tools.geometry import boxes_within, ray_box_distance
 from pafart_tools.metrics import (
     GroundTruth,
+    _free_intrusion_kernel,
     beam_metrics,
     false_occupied_area,
     phantom_count,
@@ -59,7 +63,7 @@ def test_point_box_distances_is_the_nearest_box_on_grid_coordinates() -> None:
     assert (point_box_distances(points, boxes[:0]) == np.inf).all()
 
 
-@pytest.mark.parametrize("aperture_deg", [360.0, 180.0, 30.0, -180.0])
+@pytest.mark.parametrize("aperture_deg", [360.0, 180.0, 30.0, -180.0, 400.0, 365.0])
 def test_beam_kernel_equals_its_definition(aperture_deg: float) -> None:
     """Each box tests only its angular window of beams: the same answers as every beam
     against every box, for full, half and narrow scans, clockwise ones (negative increment)
@@ -151,6 +155,82 @@ def test_free_intrusion_equals_shapely(seed: int) -> None:
     got = beam_metrics(fars, scan, pose, 0.05, reach=6.0)["free_intrusion"]  # some out of reach
     assert got == pytest.approx(_free_intrusion_by_shapely(fars, scan, pose, 0.05, 6.0),
                                 rel=1e-9, abs=1e-12)
+
+
+@njit(cache=False)
+def _free_intrusion_beam_by_beam(ox, oy, theta, angle_min, inc, ranges, range_max, reach,
+                                 boxes, tol):
+    """The kernel as first written, every box tested on every beam: the reference the
+    windowed kernel must equal to the bit."""
+    n = ranges.shape[0]
+    lengths = np.empty(n)
+    for k in range(n):
+        r = ranges[k]
+        lengths[k] = max(r - tol, 0.0) if np.isfinite(r) and r <= range_max else reach
+    longest = lengths.max() if n else 0.0
+    near = boxes_within(ox, oy, boxes, max(longest, 0.0))
+    spans = np.empty((max(near.shape[0], 1), 2))
+    inside, total = 0.0, 0.0
+    for k in range(n):
+        length = lengths[k]
+        if length <= 0.0:
+            continue
+        total += length
+        a = theta + (angle_min + inc * k)
+        dx, dy = np.cos(a), np.sin(a)
+        count = 0
+        for b in near:
+            lo, hi = 0.0, length
+            for axis in range(2):
+                o, d = (ox, dx) if axis == 0 else (oy, dy)
+                b0, b1 = (boxes[b, 0], boxes[b, 2]) if axis == 0 else (boxes[b, 1], boxes[b, 3])
+                if d == 0.0:
+                    if o < b0 or o > b1:
+                        hi = -1.0
+                    continue
+                t0, t1 = (b0 - o) / d, (b1 - o) / d
+                if t0 > t1:
+                    t0, t1 = t1, t0
+                lo, hi = max(lo, t0), min(hi, t1)
+            if hi > lo:
+                spans[count, 0], spans[count, 1] = lo, hi
+                count += 1
+        if count == 0:
+            continue
+        order = np.argsort(spans[:count, 0])
+        start, end = spans[order[0], 0], spans[order[0], 1]
+        for q in range(1, count):
+            s0, s1 = spans[order[q], 0], spans[order[q], 1]
+            if s0 > end:
+                inside += end - start
+                start, end = s0, s1
+            else:
+                end = max(end, s1)
+        inside += end - start
+    return inside, total
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), beams=st.integers(1, 400),
+       aperture=st.sampled_from([0.3, math.pi, 2 * math.pi, 2 * math.pi * 1.02]),
+       inside=st.booleans())
+def test_free_intrusion_kernel_equals_every_box_on_every_beam(seed: int, beams: int,
+                                                              aperture: float,
+                                                              inside: bool) -> None:
+    """Bit for bit, on scans that wrap (or overlap themselves), clockwise ones, sensors inside
+    and on the edge of boxes, boxes straddling the scan's start, thin and point-like boxes."""
+    rng = np.random.default_rng(seed)
+    inc = float(rng.choice([-1.0, 1.0]) * aperture / beams)
+    r = np.where(rng.random(beams) < 0.2, np.inf, rng.uniform(0.0, 5.0, beams))
+    pose = Pose2D(*rng.uniform(-1, 1, 2), float(rng.uniform(-4, 4)))
+    corner = rng.uniform(-4, 4, (int(rng.integers(0, 40)), 2))
+    size = rng.choice([0.0, 1e-9, 0.05, 1.0, 3.0], corner.shape)
+    fars = np.column_stack([corner, corner + size])
+    if inside:
+        fars = np.concatenate([fars, [[pose.x - 0.2, pose.y, pose.x + 0.3, pose.y + 0.5]]])
+    args = (pose.x, pose.y, pose.theta, float(rng.uniform(-4, 4)), inc, r, 4.0, 6.0,
+            np.ascontiguousarray(fars), 0.05)
+    assert _free_intrusion_kernel(*args) == _free_intrusion_beam_by_beam(*args)
 
 
 def test_free_intrusion_worked_example() -> None:
