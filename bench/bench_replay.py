@@ -8,7 +8,9 @@ second trial driven again, so that the log is about --repeat times as long). Eac
 in a fresh subprocess so that its peak memory is its own: peak RSS should not grow with the
 log's length. ``--stages`` also splits one pafartna replay into its stages, per scan: reading
 the log, mapping, filing the true surface points, the 1 s evaluations, and map.mcap's
-OccupancyGrid (beams traced per scan, a grid per evaluation: a replay with and without it).
+OccupancyGrid (beams traced per scan, a grid per evaluation: a replay with and without it),
+and the parts of one evaluation (map metrics, the next scan's beam metrics, writing map.mcap,
+the grid), timed inside a replay; with ``--baseline``, for both trees.
 ``--scale`` times pafartna's mapping and its 1 s evaluations per scan of the same
 log after the map has first learnt rings of walls in a survey area beside the world (3 m
 rings, 12 m apart, out of the 4 m laser's reach): per-scan cost against the FARs a scan
@@ -113,9 +115,33 @@ cadence = best(lambda: replay(log, out + ".1", every=1.0))
 ends_only = best(lambda: replay(log, out + ".0", every=1e6))
 no_grid = best(lambda: replay(log, out + ".g", every=1.0, occupancy_resolution=0))
 n = len(steps)
-print(json.dumps({"read": best(read) / n, "mapping": best(mapping) / n,
-                  "observe": best(observe) / n, "evaluations": (cadence - ends_only) / n,
-                  "occupancy": (cadence - no_grid) / n, "replay": cadence / n}))
+stages = {"read": best(read) / n, "mapping": best(mapping) / n, "observe": best(observe) / n,
+          "evaluations": (cadence - ends_only) / n, "occupancy": (cadence - no_grid) / n,
+          "replay": cadence / n}
+
+# One evaluation's parts, timed inside a replay at 1 s (best of 3 replays, per evaluation).
+import pafart_tools.replay as R
+from pafart_tools.mapfile import MapWriter
+from pafart_tools.occupancy import FreeSpace
+spent = {}
+def timed(name, f):
+    def g(*a, **k):
+        start = time.perf_counter()
+        result = f(*a, **k)
+        spent[name] = spent.get(name, 0.0) + time.perf_counter() - start
+        return result
+    return g
+R.map_metrics = timed("eval: map metrics", R.map_metrics)
+R.beam_metrics = timed("eval: beam metrics", R.beam_metrics)
+MapWriter.snapshot = timed("eval: map.mcap", MapWriter.snapshot)
+FreeSpace.grid = timed("eval: grid", FreeSpace.grid)
+parts = {}
+for _ in range(3):
+    spent.clear()
+    rows = len(replay(log, out + ".p", every=1.0).timeseries)
+    for name, seconds in spent.items():
+        parts[name] = min(parts.get(name, 1e9), seconds / rows)
+print(json.dumps(stages | parts))
 """
 
 
@@ -192,14 +218,20 @@ def _scale(log: Path, sizes: list[int]) -> None:
               f"{(s['mapping'] + s['evaluations_per_scan']) * 1e6:>8.1f}")
 
 
-def _stages(log: Path, out: Path) -> None:
-    result = subprocess.run([sys.executable, "-c", STAGES, str(log), str(out)],
-                            capture_output=True, text=True, check=True)
-    stages = json.loads(result.stdout.strip().splitlines()[-1])
+def _stages(log: Path, out: Path, codes: list[tuple[str, Path | None]]) -> None:
+    found: list[dict[str, float]] = []
+    for name, tree in codes:  # one after the other, as the replays above
+        out.mkdir(exist_ok=True)
+        result = subprocess.run([sys.executable, "-c", STAGES, str(log), str(out / name)],
+                                capture_output=True, text=True, check=True,
+                                env=environment(tree), cwd=out)
+        found.append(json.loads(result.stdout.strip().splitlines()[-1]))
     print("\npafartna replay by stage, us per scan (best of 3; the rest of 'replay' is the loop "
-          "and the bundle)")
-    for name, seconds in stages.items():
-        print(f"  {name:<12} {seconds * 1e6:>7.1f}")
+          "and the bundle); 'eval:' rows are the parts of one evaluation, us per evaluation")
+    print(f"  {'':<20}" + "".join(f"{name:>10}" for name, _ in codes))
+    for key in found[0]:
+        print(f"  {key:<20}" + "".join(f"{f.get(key, float('nan')) * 1e6:>10.1f}"
+                                       for f in found))
 
 
 SAME = """
@@ -275,7 +307,7 @@ def main() -> None:
                           f"{1e6 / s['mapping_scans_per_s']:>8.1f} {s['peak_rss_mb']:>8.0f} "
                           f"{s['n_categories']:>6.0f}" + (f" {same:>5}" if args.baseline else ""))
         if args.stages:
-            _stages(Path(tmp) / f"log{args.repeat[0]}.mcap", Path(tmp) / "stages")
+            _stages(Path(tmp) / f"log{args.repeat[0]}.mcap", Path(tmp) / "stages", codes)
         if args.scale:
             _scale(Path(tmp) / f"log{args.repeat[0]}.mcap", args.scale)
 
