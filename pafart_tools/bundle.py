@@ -179,6 +179,8 @@ def _sha256_of(path: Path) -> str:
 
 
 def _cell(value: Any) -> Any:
+    if hasattr(value, "item"):  # numpy scalars: numpy 2's repr is "np.float64(1.0)"
+        value = value.item()
     if isinstance(value, float):
         return "" if math.isnan(value) else repr(value)
     return "" if value is None else value

@@ -169,6 +169,21 @@ def test_same_log_twice_gives_identical_bundles(smoke_log: Path, tmp_path: Path)
         {k: v for k, v in sb.items() if k not in TIMING_KEYS}
 
 
+@pytest.mark.parametrize("value", [np.float64(0.1), np.float32(0.5), np.int64(7), np.bool_(True),
+                                   np.float64("nan")])
+def test_numpy_numbers_in_a_table_read_back_as_numbers(tmp_path: Path, value) -> None:
+    """A metric computed with numpy lands in the CSV as the number it is (numpy 2 would write
+    "np.float64(0.1)"), and reads back equal to the Python number."""
+    from pafart_tools.bundle import BundleBuilder
+
+    builder = BundleBuilder(tmp_path / "b")
+    builder.write_csv("timeseries.csv", [{"t": value}], ["t"])
+    with open(builder.tmp / "timeseries.csv", newline="") as f:
+        text = list(csv.reader(f))[1][0]
+    builder.abort()
+    assert text == ("" if np.isnan(value) else repr(value.item()))
+
+
 def test_map_mcap_holds_the_fars(smoke_log: Path, tmp_path: Path) -> None:
     from mcap.reader import make_reader
 
