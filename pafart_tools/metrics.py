@@ -231,6 +231,7 @@ def _phantoms(fars, obstacles, bounds, tol):
 _CELL_BITS = 24
 _CELL_OFFSET = 1 << (_CELL_BITS - 1)
 _CELL_MASK = (1 << _CELL_BITS) - 1
+_EVERY_LABEL = np.ones(1 << 15, dtype=np.bool_)  # for _decode_keys: every surface
 
 
 class GroundTruth:
@@ -254,6 +255,7 @@ class GroundTruth:
         self._table = np.full(1 << 12, _EMPTY, dtype=np.int64)
         self._keys = np.empty(1 << 11, dtype=np.int64)
         self._n_keys = 0
+        self._near = _Nearness(self.bounds, self.tol)
 
     def apply(self, update: WorldUpdate) -> None:
         for oid in update.removed:
@@ -265,6 +267,7 @@ class GroundTruth:
             if oid in self._labels:  # an id used again is a new object: forget the old one
                 keys = self._keys[: self._n_keys]
                 self._rebuild(keys[(keys >> 2 * _CELL_BITS) != self._labels[oid]])
+                self._near = _Nearness(self.bounds, self.tol)  # its points are gone
             self._labels.setdefault(oid, len(self._labels))
         self._boxes = np.array(list(self.present.values()), dtype=np.float64).reshape(-1, 4)
         self._box_labels = np.array([self._labels[o] for o in self.present], dtype=np.int64)
@@ -294,10 +297,38 @@ class GroundTruth:
 
     def surface_points(self, which: str) -> np.ndarray:
         """Observed points of obstacles that still exist (with the walls), or of removed ones."""
+        return _decode_keys(self._keys[: self._n_keys], self._wanted(which), self.quantum)
+
+    def _wanted(self, which: str) -> np.ndarray:
         names = [WALLS, *self.present] if which == "present" else list(self.removed)
         wanted = np.zeros(len(self._labels), dtype=np.bool_)
         wanted[[self._labels[n] for n in names]] = True
-        return _decode_keys(self._keys[: self._n_keys], wanted, self.quantum)
+        return wanted
+
+    def near_map(self, fars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For ``surface_points("present")`` and ``surface_points("removed")``, whether each
+        point lies within tol of a box of ``fars``: ``points_near_boxes`` of them, worked out
+        from the last call's answer (only the points new since, and those near boxes that
+        changed, are tested again), so an evaluation costs what changed, not every point."""
+        keys = self._keys[: self._n_keys]
+        near = self._near.update(keys, self.quantum, fars, self.tol)
+        return (_flags_of(keys, near, self._wanted("present")),
+                _flags_of(keys, near, self._wanted("removed")))
+
+
+@njit(cache=True)
+def _flags_of(keys, flags, wanted):
+    """The flags of the keys whose surface is wanted, in order (as ``_decode_keys`` picks)."""
+    count = 0
+    for k in range(keys.shape[0]):
+        count += wanted[keys[k] >> 2 * _CELL_BITS]
+    out = np.empty(count, dtype=np.bool_)
+    i = 0
+    for k in range(keys.shape[0]):
+        if wanted[keys[k] >> 2 * _CELL_BITS]:
+            out[i] = flags[k]
+            i += 1
+    return out
 
 
 _EMPTY = -1
@@ -372,15 +403,158 @@ def _observe_keys(ranges, angle_min, increment, range_max, sx, sy, stheta, boxes
     return n
 
 
+class _Nearness:
+    """Which points of a list that only grows at its end lie within tol of a map's boxes,
+    from one map to the next. A point near some box before is still near unless every box
+    near it went: only the points near a box that went are tested again against the whole
+    map; a point near none before is near now only if a new box is; new points are tested
+    against the whole map. The points near a changed box come from a grid of the points
+    (a linked list per cell, appended to as points come), so an update costs the new points
+    and the changed boxes' neighbourhoods. Each test is ``points_near_boxes``' exact one:
+    the flags are the ones it gives for all the points (tests/test_metrics.py checks it)."""
+
+    def __init__(self, bounds: tuple[float, ...], tol: float) -> None:
+        x0, y0, x1, y1 = bounds
+        self.side = max(4 * tol, 0.25, max(x1 - x0, y1 - y0) / 512)
+        self.origin = (x0, y0)
+        self.shape = (int((x1 - x0) / self.side) + 1, int((y1 - y0) / self.side) + 1)
+        self.head = np.full(self.shape[0] * self.shape[1], -1, dtype=np.int64)
+        self.next = np.empty(0, dtype=np.int64)  # the point filed before it in its cell
+        self.points = np.empty((0, 2))
+        self.flags = np.zeros(0, dtype=np.bool_)
+        self.boxes = np.empty((0, 4))  # the last map's
+
+    def update(self, keys: np.ndarray, quantum: float, fars: np.ndarray, tol: float
+               ) -> np.ndarray:
+        fars = np.ascontiguousarray(fars, dtype="<f8").reshape(-1, 4)
+        known, n = len(self.flags), len(keys)
+        if n > len(self.next):  # room for twice the points, so that appending stays cheap
+            grown = np.empty(2 * n, dtype=np.int64)
+            grown[:known] = self.next[:known]
+            self.next = grown
+            self.points = np.concatenate([self.points[:known], np.empty((2 * n - known, 2))])
+        self.points[known:n] = _decode_keys(keys[known:], _EVERY_LABEL, quantum)
+        points = self.points[:n]
+        grid = (self.origin[0], self.origin[1], self.side, self.shape[0], self.shape[1])
+        _file_points(points, known, self.head, self.next, *grid)
+        flags = np.empty(n, dtype=np.bool_)
+        flags[:known] = self.flags
+        gone, new = _box_changes(self.boxes.view(np.uint64), fars.view(np.uint64))
+        again, found = _near_changes(points, self.flags, self.head, self.next, *grid,
+                                     self.boxes[gone], fars[new], tol)
+        flags[again] = points_near_boxes(points[again], fars, tol)
+        flags[found] = True
+        flags[known:] = points_near_boxes(points[known:], fars, tol)
+        self.flags, self.boxes = flags, fars.copy()
+        return flags
+
+
+@njit(cache=True, inline="always")
+def _cell_of(v, origin, side, count):
+    return min(max(int(np.floor((v - origin) / side)), 0), count - 1)
+
+
+@njit(cache=True)
+def _file_points(points, start, head, nxt, gx, gy, side, nx, ny):
+    for p in range(start, points.shape[0]):
+        c = _cell_of(points[p, 0], gx, side, nx) * ny + _cell_of(points[p, 1], gy, side, ny)
+        nxt[p], head[c] = head[c], p
+
+
+@njit(cache=True, inline="always")
+def _near_any(px, py, boxes, tol):
+    for k in range(boxes.shape[0]):
+        dx = max(boxes[k, 0] - px, 0.0, px - boxes[k, 2])
+        dy = max(boxes[k, 1] - py, 0.0, py - boxes[k, 3])
+        if dx * dx + dy * dy <= tol * tol:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _near_changes(points, flags, head, nxt, gx, gy, side, nx, ny, gone, new, tol):
+    """Of the points flagged before (``flags``' length), those near a box that went and near
+    no new box (to be tested again), and those near a new box that were near none (near
+    now)."""
+    known = flags.shape[0]
+    seen = np.zeros(known, dtype=np.bool_)
+    again = np.empty(known, dtype=np.int64)
+    found = np.empty(known, dtype=np.int64)
+    na = nf = 0
+    pad = tol * (1.0 + 1e-6) + 1e-9  # a test that passes by rounding lies within this
+    for boxes, was in ((gone, True), (new, False)):
+        for k in range(boxes.shape[0]):
+            x0, y0, x1, y1 = boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3]
+            i0, i1 = _cell_of(x0 - pad, gx, side, nx), _cell_of(x1 + pad, gx, side, nx)
+            j0, j1 = _cell_of(y0 - pad, gy, side, ny), _cell_of(y1 + pad, gy, side, ny)
+            for i in range(i0, i1 + 1):
+                for j in range(j0, j1 + 1):
+                    p = head[i * ny + j]
+                    while p >= 0:
+                        if p < known and not seen[p] and flags[p] == was:
+                            px, py = points[p, 0], points[p, 1]
+                            dx = max(x0 - px, 0.0, px - x1)
+                            dy = max(y0 - py, 0.0, py - y1)
+                            if dx * dx + dy * dy <= tol * tol:
+                                seen[p] = True
+                                if not was:
+                                    found[nf] = p
+                                    nf += 1
+                                elif not _near_any(px, py, new, tol):  # else still near
+                                    again[na] = p
+                                    na += 1
+                        p = nxt[p]
+    return again[:na], found[:nf]
+
+
+@njit(cache=True)
+def _box_changes(before, now):
+    """The rows of ``before`` whose box (to the bit) is not in ``now``, and the rows of
+    ``now`` whose box is not in ``before``: a hash set of before's rows, probed by now's."""
+    size = 1 << max(4, int(np.ceil(np.log2(2 * before.shape[0] + 1))))
+    mask = size - 1
+    table = np.full(size, -1, dtype=np.int64)
+    kept = np.zeros(before.shape[0], dtype=np.bool_)
+    first = np.empty(before.shape[0], dtype=np.int64)  # the row equal to it filed first
+    new = np.empty(now.shape[0], dtype=np.int64)
+    count = 0
+    for side in range(2):
+        rows = before if side == 0 else now
+        for r in range(rows.shape[0]):
+            h = np.int64(rows[r, 0] ^ (rows[r, 1] * np.uint64(3)) ^ (rows[r, 2] * np.uint64(5))
+                         ^ (rows[r, 3] * np.uint64(7)))
+            i = _slot(h, mask)
+            while table[i] >= 0 and not (before[table[i], 0] == rows[r, 0]
+                                         and before[table[i], 1] == rows[r, 1]
+                                         and before[table[i], 2] == rows[r, 2]
+                                         and before[table[i], 3] == rows[r, 3]):
+                i = (i + 1) & mask
+            if side == 0:
+                if table[i] < 0:
+                    table[i] = r
+                first[r] = table[i]
+            elif table[i] >= 0:
+                kept[table[i]] = True
+            else:
+                new[count] = r
+                count += 1
+    gone = np.empty(before.shape[0], dtype=np.int64)
+    n_gone = 0
+    for r in range(before.shape[0]):
+        if not kept[first[r]]:
+            gone[n_gone] = r
+            n_gone += 1
+    return gone[:n_gone], new[:count]
+
+
 def map_metrics(fars: np.ndarray, truth: GroundTruth, gap: float) -> dict[str, float]:
-    """The ground-truth metrics for the map F = ``fars`` against ``truth`` now."""
+    """The ground-truth metrics for the map F = ``fars`` against ``truth`` now (the points'
+    nearness to F worked out from the last call's: ``GroundTruth.near_map``)."""
     fars = np.ascontiguousarray(fars, dtype=np.float64).reshape(-1, 4)
     obstacles = truth.boxes()
-    kept = truth.surface_points("present")
-    gone = truth.surface_points("removed")
-    preservation = float(points_near_boxes(kept, fars, truth.tol).mean()) if len(kept) \
-        else float("nan")
-    rejection = float((~points_near_boxes(gone, fars, truth.tol)).mean()) if len(gone) \
+    kept, gone = truth.near_map(fars)
+    preservation = int(np.count_nonzero(kept)) / len(kept) if len(kept) else float("nan")
+    rejection = (len(gone) - int(np.count_nonzero(gone))) / len(gone) if len(gone) \
         else float("nan")
     if np.isnan(rejection):
         f1 = preservation

@@ -115,6 +115,40 @@ def test_ground_truth_files_points_by_surface_and_forgets_readded_ids() -> None:
     assert len(truth.surface_points("present")) == 0 == len(truth.surface_points("removed"))
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 25))
+def test_nearness_kept_between_maps_equals_testing_every_point(seed: int, steps: int) -> None:
+    """Maps that keep, lose, regain and duplicate boxes (-0.0 beside 0.0), points observed
+    between them, objects removed and an id added again (which forgets its points): after
+    every step, near_map gives what points_near_boxes gives for every point."""
+    rng = np.random.default_rng(seed)
+    truth = GroundTruth((-3.0, -3.0, 3.0, 3.0))
+    objects = {f"o{k}": tuple(rng.uniform(-2, 1, 2)) + (0.0, 0.0) for k in range(4)}
+    objects = {k: (x, y, x + rng.uniform(0.1, 1), y + rng.uniform(0.1, 1))
+               for k, (x, y, _, _) in objects.items()}
+    corner = np.round(rng.uniform(-3, 2.5, (10, 2)), 1)
+    pool = np.column_stack([corner, corner + rng.choice([0.0, 0.05, 0.3, 1.0], (10, 2))])
+    pool[0, 0] = -0.0
+    pool[1] = [0.0, pool[1, 1], 0.0, pool[1, 3]]
+    scan = Scan(0, np.ones(90), -math.pi, 2 * math.pi / 90, 0.0, 4.0, "laser")
+    for _ in range(steps):
+        move = rng.integers(0, 4)
+        if move == 0:
+            oid = str(rng.choice(list(objects)))
+            gone = (oid,) if oid in truth.present and rng.random() < 0.5 else ()
+            truth.apply(WorldUpdate(0, {} if gone else {oid: objects[oid]}, gone))
+        elif move == 1:
+            ranges = rng.uniform(0.2, 4.0, 90)
+            truth.observe(scan._replace(ranges_m=ranges),
+                          Pose2D(*rng.uniform(-1, 1, 2), float(rng.uniform(-3, 3))))
+        fars = pool[rng.integers(0, len(pool), rng.integers(0, 12))]
+        kept, gone = truth.near_map(fars)
+        assert np.array_equal(kept, points_near_boxes(truth.surface_points("present"), fars,
+                                                      truth.tol))
+        assert np.array_equal(gone, points_near_boxes(truth.surface_points("removed"), fars,
+                                                      truth.tol))
+
+
 def test_the_worked_example_of_docs_metrics() -> None:
     """docs/metrics.md: one obstacle, one FAR reaching 0.5 m past its top, g = 0.25 m."""
     far, obstacle, bounds = np.array([[1, 1, 2, 2.5]]), np.array([[1.0, 1, 2, 2]]), (0, 0, 4, 4)
