@@ -81,6 +81,10 @@ fi
 
 cd "$tree"
 export NUMBA_CACHE_DIR=$work/numba
+# Bounds checked: a mutant that indexes past an array (`last + 2`, `g + 1`) raises IndexError
+# instead of reading whatever lies there and surviving. The unmutated tests of all four
+# modules pass so (checked when this line was added: no kernel of theirs indexes out of bounds).
+export NUMBA_BOUNDSCHECK=1
 # No bytecode: a .pyc is keyed by the source's size and mtime in whole seconds, so a mutant of
 # the same size written in the same second ("+= 1" -> "-= 1") would run the unmutated code.
 export PYTHONDONTWRITEBYTECODE=1
