@@ -123,9 +123,9 @@ def test_nearness_kept_between_maps_equals_testing_every_point(seed: int, steps:
     every step, near_map gives what points_near_boxes gives for every point."""
     rng = np.random.default_rng(seed)
     truth = GroundTruth((-3.0, -3.0, 3.0, 3.0))
-    objects = {f"o{k}": tuple(rng.uniform(-2, 1, 2)) + (0.0, 0.0) for k in range(4)}
-    objects = {k: (x, y, x + rng.uniform(0.1, 1), y + rng.uniform(0.1, 1))
-               for k, (x, y, _, _) in objects.items()}
+    corners = rng.uniform(-2, 1, (4, 2))
+    objects = {f"o{k}": (x, y, x + rng.uniform(0.1, 1), y + rng.uniform(0.1, 1))
+               for k, (x, y) in enumerate(corners.tolist())}
     corner = np.round(rng.uniform(-3, 2.5, (10, 2)), 1)
     pool = np.column_stack([corner, corner + rng.choice([0.0, 0.05, 0.3, 1.0], (10, 2))])
     pool[0, 0] = -0.0
