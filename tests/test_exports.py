@@ -18,7 +18,15 @@ from hypothesis import strategies as st
 from cli.main import cli
 from pafart_tools.logio import open_log
 from pafart_tools.mapfile import read_occupancy, read_snapshots
-from pafart_tools.occupancy import _trace_beams, box_cells, grid_geometry
+from pafart_tools.occupancy import (
+    FREE,
+    OCCUPIED,
+    UNKNOWN,
+    _trace_beams,
+    box_cells,
+    grid_geometry,
+    occupancy,
+)
 from pafart_tools.replay import replay
 
 
@@ -44,6 +52,22 @@ def test_box_cells_equal_a_cell_by_cell_rasteriser(seed: int, n: int) -> None:
     size = rng.uniform(0, 0.6, size=(n, 2)) * (rng.uniform(size=(n, 1)) > 0.2)
     rects = np.hstack([lo, lo + size])
     assert (box_cells(rects, g) == _covered(rects, g)).all()
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 12), st.sampled_from([bool, np.int64]))
+def test_occupancy_is_occupied_boxes_over_free_cells_over_unknown(seed: int, n: int,
+                                                                  kind) -> None:
+    """Cell by cell: OCCUPIED in a box, else FREE where the mask says free, else UNKNOWN (the
+    mask may come as any truthy array)."""
+    rng = np.random.default_rng(seed)
+    g = grid_geometry((-0.37, 0.21, 1.5, 1.4), rng.uniform(0.03, 0.3))
+    lo = rng.uniform(-0.8, 2.2, size=(n, 2))
+    rects = np.hstack([lo, lo + rng.uniform(0, 0.6, size=(n, 2))])
+    free = (rng.random(g.shape) < 0.5).astype(kind) * (3 if kind is np.int64 else 1)
+    expected = np.where(_covered(rects, g), OCCUPIED, np.where(free != 0, FREE, UNKNOWN))
+    got = occupancy(rects, g, free)
+    assert got.dtype == np.int8 and np.array_equal(got, expected)
 
 
 def _crossed(sx, sy, ex, ey, g) -> set[tuple[int, int]]:
