@@ -14,7 +14,9 @@ from numba.extending import intrinsic
 
 __all__ = [
     "Scaling",
+    "box_bits_slot",
     "box_minus",
+    "box_table_size",
     "boxes_within",
     "cast_rays",
     "disc_clearance",
@@ -25,6 +27,7 @@ __all__ = [
     "ray_exit_distance",
     "rect_inside_triangle",
     "rect_slice",
+    "same_box_bits",
     "triangle_contains",
 ]
 
@@ -353,6 +356,30 @@ def box_minus(box: Box, holes: list[Box]) -> list[Box]:
                 rest.append((ix0, iy1, ix1, y1))
         parts = rest
     return parts
+
+
+@njit(cache=True, inline="always")
+def box_bits_slot(rows, r, mask):
+    """A slot of a hash table of ``mask`` + 1 slots for row r of ``rows``, boxes as their bits
+    ((N, 4) uint64): for the tables that match boxes to the bit (map ids, changed boxes)."""
+    h = np.int64(rows[r, 0] ^ (rows[r, 1] * np.uint64(3)) ^ (rows[r, 2] * np.uint64(5))
+                 ^ (rows[r, 3] * np.uint64(7)))
+    h ^= h >> 29
+    h *= -4658895280553007687  # 0xBF58476D1CE4E5B9 as int64: splitmix64's mixer
+    h ^= h >> 32
+    return h & mask
+
+
+@njit(cache=True, inline="always")
+def same_box_bits(a, i, b, j):
+    return a[i, 0] == b[j, 0] and a[i, 1] == b[j, 1] and a[i, 2] == b[j, 2] \
+        and a[i, 3] == b[j, 3]
+
+
+@njit(cache=True, inline="always")
+def box_table_size(n):
+    """Slots for a table of n boxes: a power of two, at most half full."""
+    return 1 << max(4, int(np.ceil(np.log2(2 * n + 1))))
 
 
 @njit(cache=True)

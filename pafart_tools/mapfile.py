@@ -22,11 +22,11 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-from numba import njit, types
-from numba.typed import Dict
+from numba import njit
 
 from .bundle import json_safe
 from .errors import LogError
+from .geometry import box_bits_slot, box_table_size, same_box_bits
 from .inputs import regular_file
 from .logio import LogWriter
 from .logio import codecs as cdr
@@ -133,37 +133,38 @@ class BoxIds:
         return ids, added, deleted
 
 
-_KEY = types.UniTuple(types.uint64, 4)
-
-
 @njit(cache=True)
 def _box_ids(before, before_ids, keys, free, next_id):
-    """``BoxIds.diff`` in one kernel: each value's rows before as a stack, popped by the rows
-    now that have it; what is left was deleted. Against the same rules with a Python dict
-    (tests/test_mapfile.py's reference), per snapshot of N boxes, 5 changed: 112 against 151
-    µs at N = 130, 0.95 against 1.6 ms at 1,300, 15 against 35 ms at 13,000 (and a numpy
-    version by sorting: 374 µs, 2.0 and 22 ms)."""
+    """``BoxIds.diff`` in one kernel: each value's rows before as a stack (a hash table of
+    the values, to the bit), popped by the rows now that have it; what is left was deleted.
+    Per snapshot of N boxes, 5 changed, against the same rules with a Python dict
+    (tests/test_mapfile.py's reference): 20 against 136 µs at N = 130, 0.08 against 1.5 ms
+    at 1,300, 1.0 against 34 ms at 13,000 (numba's typed dict took 1.2 ms at the Intel lab's
+    2,000 boxes, a fifth of its replay)."""
     m, n = before.shape[0], keys.shape[0]
-    top = Dict.empty(key_type=_KEY, value_type=types.int64)  # a value's last row not taken
-    first = Dict.empty(key_type=_KEY, value_type=types.int64)  # and its first row
+    mask = box_table_size(m) - 1
+    value = np.full(mask + 1, -1, dtype=np.int64)  # a row holding the slot's value
+    top = np.full(mask + 1, -1, dtype=np.int64)  # the value's last row not taken
     below = np.empty(m, dtype=np.int64)
-    first_row = np.empty(m, dtype=np.int64)
+    first_row = np.empty(m, dtype=np.int64)  # the first row of each row's value
     for r in range(m):
-        key = (before[r, 0], before[r, 1], before[r, 2], before[r, 3])
-        below[r] = top[key] if key in top else -1  # noqa: SIM401 (numba: .get is Optional)
-        if below[r] < 0:
-            first[key] = r
-        first_row[r] = first[key]
-        top[key] = r
+        i = box_bits_slot(before, r, mask)
+        while value[i] >= 0 and not same_box_bits(before, value[i], before, r):
+            i = (i + 1) & mask
+        if value[i] < 0:
+            value[i] = r
+        below[r], top[i], first_row[r] = top[i], r, value[i]
     taken = np.zeros(m, dtype=np.bool_)
     ids = np.empty(n, dtype=np.int64)
     added = np.empty(n, dtype=np.int64)
     count = 0
     for r in range(n):
-        key = (keys[r, 0], keys[r, 1], keys[r, 2], keys[r, 3])
-        t = top[key] if key in top else -1  # noqa: SIM401
+        i = box_bits_slot(keys, r, mask)
+        while value[i] >= 0 and not same_box_bits(before, value[i], keys, r):
+            i = (i + 1) & mask
+        t = top[i] if value[i] >= 0 else -1
         if t >= 0:
-            ids[r], taken[t], top[key] = before_ids[t], True, below[t]
+            ids[r], taken[t], top[i] = before_ids[t], True, below[t]
         else:
             added[count] = r
             count += 1

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .geometry import boxes_within, ray_box_entry
+from .geometry import box_bits_slot, box_table_size, boxes_within, ray_box_entry, same_box_bits
 from .metric_table import GROUND_TRUTH_METRICS
 from .types import Pose2D, Scan, WorldUpdate
 
@@ -511,9 +511,8 @@ def _near_changes(points, flags, head, nxt, gx, gy, side, nx, ny, gone, new, tol
 def _box_changes(before, now):
     """The rows of ``before`` whose box (to the bit) is not in ``now``, and the rows of
     ``now`` whose box is not in ``before``: a hash set of before's rows, probed by now's."""
-    size = 1 << max(4, int(np.ceil(np.log2(2 * before.shape[0] + 1))))
-    mask = size - 1
-    table = np.full(size, -1, dtype=np.int64)
+    mask = box_table_size(before.shape[0]) - 1
+    table = np.full(mask + 1, -1, dtype=np.int64)
     kept = np.zeros(before.shape[0], dtype=np.bool_)
     first = np.empty(before.shape[0], dtype=np.int64)  # the row equal to it filed first
     new = np.empty(now.shape[0], dtype=np.int64)
@@ -521,13 +520,8 @@ def _box_changes(before, now):
     for side in range(2):
         rows = before if side == 0 else now
         for r in range(rows.shape[0]):
-            h = np.int64(rows[r, 0] ^ (rows[r, 1] * np.uint64(3)) ^ (rows[r, 2] * np.uint64(5))
-                         ^ (rows[r, 3] * np.uint64(7)))
-            i = _slot(h, mask)
-            while table[i] >= 0 and not (before[table[i], 0] == rows[r, 0]
-                                         and before[table[i], 1] == rows[r, 1]
-                                         and before[table[i], 2] == rows[r, 2]
-                                         and before[table[i], 3] == rows[r, 3]):
+            i = box_bits_slot(rows, r, mask)
+            while table[i] >= 0 and not same_box_bits(before, table[i], rows, r):
                 i = (i + 1) & mask
             if side == 0:
                 if table[i] < 0:
