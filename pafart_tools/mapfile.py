@@ -140,7 +140,7 @@ def _box_ids(before, before_ids, keys, free, next_id):
     Per snapshot of N boxes, 5 changed, against the same rules with a Python dict
     (tests/test_mapfile.py's reference): 20 against 136 µs at N = 130, 0.08 against 1.5 ms
     at 1,300, 1.0 against 34 ms at 13,000 (numba's typed dict took 1.2 ms at the Intel lab's
-    2,000 boxes, a fifth of its replay)."""
+    2,000 boxes, a seventh of its replay)."""
     m, n = before.shape[0], keys.shape[0]
     mask = box_table_size(m) - 1
     value = np.full(mask + 1, -1, dtype=np.int64)  # a row holding the slot's value
