@@ -495,6 +495,16 @@ def test_candidate_cells_are_as_documented(size: float, axes: int) -> None:
             assert abs(cells - int(1.0 / (2 * size))) <= 1
 
 
+def test_candidates_examined_are_the_categories_filed_where_each_point_falls() -> None:
+    """The counter is the search's cost, exactly: nothing is filed before the first point,
+    then the one category it made is the only candidate in its cell, once per point."""
+    net = PAFARTNA(dim=2, rho=0.9)
+    net.learn_many(np.array([[0.5, 0.5]]))
+    assert net.candidates_examined == 0
+    net.learn_many(np.array([[0.5, 0.5], [0.5, 0.5]]))
+    assert net.n_categories == 1 and net.candidates_examined == 2
+
+
 @pytest.mark.parametrize("dim", [1, 2, 3])
 @pytest.mark.parametrize("rho", [0.9, 0.99])
 def test_the_index_holds_in_every_dimension(dim: int, rho: float) -> None:
