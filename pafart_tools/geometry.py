@@ -14,8 +14,8 @@ from numba.extending import intrinsic
 
 __all__ = [
     "Scaling",
-    "box_bits_slot",
     "box_minus",
+    "box_slot",
     "box_table_size",
     "boxes_within",
     "cast_rays",
@@ -27,7 +27,6 @@ __all__ = [
     "ray_exit_distance",
     "rect_inside_triangle",
     "rect_slice",
-    "same_box_bits",
     "triangle_contains",
 ]
 
@@ -359,21 +358,24 @@ def box_minus(box: Box, holes: list[Box]) -> list[Box]:
 
 
 @njit(cache=True, inline="always")
-def box_bits_slot(rows, r, mask):
-    """A slot of a hash table of ``mask`` + 1 slots for row r of ``rows``, boxes as their bits
-    ((N, 4) uint64): for the tables that match boxes to the bit (map ids, changed boxes)."""
+def box_slot(table, stored, rows, r):
+    """Row r of ``rows`` in an open-addressing table of rows of ``stored`` (boxes as their
+    bits, (N, 4) uint64; -1 marks an empty slot; ``box_table_size`` slots): the slot holding
+    a row of the same box, to the bit, else the empty slot where it goes. For the tables that
+    match boxes to the bit (map ids, the boxes that changed between evaluations)."""
+    mask = table.shape[0] - 1
     h = np.int64(rows[r, 0] ^ (rows[r, 1] * np.uint64(3)) ^ (rows[r, 2] * np.uint64(5))
                  ^ (rows[r, 3] * np.uint64(7)))
     h ^= h >> 29
     h *= -4658895280553007687  # 0xBF58476D1CE4E5B9 as int64: splitmix64's mixer
     h ^= h >> 32
-    return h & mask
-
-
-@njit(cache=True, inline="always")
-def same_box_bits(a, i, b, j):
-    return a[i, 0] == b[j, 0] and a[i, 1] == b[j, 1] and a[i, 2] == b[j, 2] \
-        and a[i, 3] == b[j, 3]
+    i = h & mask
+    while table[i] >= 0 and not (stored[table[i], 0] == rows[r, 0]
+                                 and stored[table[i], 1] == rows[r, 1]
+                                 and stored[table[i], 2] == rows[r, 2]
+                                 and stored[table[i], 3] == rows[r, 3]):
+        i = (i + 1) & mask
+    return i
 
 
 @njit(cache=True, inline="always")

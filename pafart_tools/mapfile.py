@@ -26,7 +26,7 @@ from numba import njit
 
 from .bundle import json_safe
 from .errors import LogError
-from .geometry import box_bits_slot, box_table_size, same_box_bits
+from .geometry import box_slot, box_table_size
 from .inputs import regular_file
 from .logio import LogWriter
 from .logio import codecs as cdr
@@ -142,15 +142,12 @@ def _box_ids(before, before_ids, keys, free, next_id):
     at 1,300, 1.0 against 34 ms at 13,000 (numba's typed dict took 1.2 ms at the Intel lab's
     2,000 boxes, a seventh of its replay)."""
     m, n = before.shape[0], keys.shape[0]
-    mask = box_table_size(m) - 1
-    value = np.full(mask + 1, -1, dtype=np.int64)  # a row holding the slot's value
-    top = np.full(mask + 1, -1, dtype=np.int64)  # the value's last row not taken
+    value = np.full(box_table_size(m), -1, dtype=np.int64)  # a row holding the slot's value
+    top = np.full(value.shape[0], -1, dtype=np.int64)  # the value's last row not taken
     below = np.empty(m, dtype=np.int64)
     first_row = np.empty(m, dtype=np.int64)  # the first row of each row's value
     for r in range(m):
-        i = box_bits_slot(before, r, mask)
-        while value[i] >= 0 and not same_box_bits(before, value[i], before, r):
-            i = (i + 1) & mask
+        i = box_slot(value, before, before, r)
         if value[i] < 0:
             value[i] = r
         below[r], top[i], first_row[r] = top[i], r, value[i]
@@ -159,10 +156,8 @@ def _box_ids(before, before_ids, keys, free, next_id):
     added = np.empty(n, dtype=np.int64)
     count = 0
     for r in range(n):
-        i = box_bits_slot(keys, r, mask)
-        while value[i] >= 0 and not same_box_bits(before, value[i], keys, r):
-            i = (i + 1) & mask
-        t = top[i] if value[i] >= 0 else -1
+        i = box_slot(value, before, keys, r)
+        t = top[i]  # -1 for an empty slot, and for a value whose rows are all taken
         if t >= 0:
             ids[r], taken[t], top[i] = before_ids[t], True, below[t]
         else:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .geometry import box_bits_slot, box_table_size, boxes_within, ray_box_entry, same_box_bits
+from .geometry import box_slot, box_table_size, boxes_within, ray_box_entry
 from .metric_table import GROUND_TRUTH_METRICS
 from .types import Pose2D, Scan, WorldUpdate
 
@@ -46,6 +46,14 @@ def point_box_distances(points, boxes):
                     break
         out[i] = best
     return out
+
+
+@njit(cache=True, inline="always")
+def _near_box(px, py, x0, y0, x1, y1, tol):
+    """The exact test: the box lies within ``tol`` of the point."""
+    dx = max(x0 - px, 0.0, px - x1)
+    dy = max(y0 - py, 0.0, py - y1)
+    return dx * dx + dy * dy <= tol * tol
 
 
 @njit(cache=True)
@@ -87,9 +95,7 @@ def points_near_boxes(points, boxes, tol):
         c = int((px - x0) / side) * ny + int((py - y0) / side)
         for q in range(counts[c], counts[c + 1]):
             k = filed[q]
-            dx = max(boxes[k, 0] - px, 0.0, px - boxes[k, 2])
-            dy = max(boxes[k, 1] - py, 0.0, py - boxes[k, 3])
-            if dx * dx + dy * dy <= tol * tol:
+            if _near_box(px, py, boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3], tol):
                 out[p] = True
                 break
     return out
@@ -255,7 +261,7 @@ class GroundTruth:
         self._table = np.full(1 << 12, _EMPTY, dtype=np.int64)
         self._keys = np.empty(1 << 11, dtype=np.int64)
         self._n_keys = 0
-        self._near = _Nearness(self.bounds, self.tol)
+        self._near = _Nearness(self.bounds, self.tol, self.quantum)
 
     def apply(self, update: WorldUpdate) -> None:
         for oid in update.removed:
@@ -267,7 +273,7 @@ class GroundTruth:
             if oid in self._labels:  # an id used again is a new object: forget the old one
                 keys = self._keys[: self._n_keys]
                 self._rebuild(keys[(keys >> 2 * _CELL_BITS) != self._labels[oid]])
-                self._near = _Nearness(self.bounds, self.tol)  # its points are gone
+                self._near = _Nearness(self.bounds, self.tol, self.quantum)  # its points are gone
             self._labels.setdefault(oid, len(self._labels))
         self._boxes = np.array(list(self.present.values()), dtype=np.float64).reshape(-1, 4)
         self._box_labels = np.array([self._labels[o] for o in self.present], dtype=np.int64)
@@ -311,7 +317,7 @@ class GroundTruth:
         from the last call's answer (only the points new since, and those near boxes that
         changed, are tested again), so an evaluation costs what changed, not every point."""
         keys = self._keys[: self._n_keys]
-        near = self._near.update(keys, self.quantum, fars, self.tol)
+        near = self._near.update(keys, fars)
         return (_flags_of(keys, near, self._wanted("present")),
                 _flags_of(keys, near, self._wanted("removed")))
 
@@ -413,7 +419,8 @@ class _Nearness:
     and the changed boxes' neighbourhoods. Each test is ``points_near_boxes``' exact one:
     the flags are the ones it gives for all the points (tests/test_metrics.py checks it)."""
 
-    def __init__(self, bounds: tuple[float, ...], tol: float) -> None:
+    def __init__(self, bounds: tuple[float, ...], tol: float, quantum: float) -> None:
+        self.tol, self.quantum = tol, quantum
         x0, y0, x1, y1 = bounds
         self.side = max(4 * tol, 0.25, max(x1 - x0, y1 - y0) / 512)
         self.origin = (x0, y0)
@@ -424,8 +431,9 @@ class _Nearness:
         self.flags = np.zeros(0, dtype=np.bool_)
         self.boxes = np.empty((0, 4))  # the last map's
 
-    def update(self, keys: np.ndarray, quantum: float, fars: np.ndarray, tol: float
-               ) -> np.ndarray:
+    def update(self, keys: np.ndarray, fars: np.ndarray) -> np.ndarray:
+        """The flags of all the points (``keys``: the ground truth's list of them) now."""
+        tol = self.tol
         fars = np.ascontiguousarray(fars, dtype="<f8").reshape(-1, 4)
         known, n = len(self.flags), len(keys)
         if n > len(self.next):  # room for twice the points, so that appending stays cheap
@@ -433,7 +441,7 @@ class _Nearness:
             grown[:known] = self.next[:known]
             self.next = grown
             self.points = np.concatenate([self.points[:known], np.empty((2 * n - known, 2))])
-        self.points[known:n] = _decode_keys(keys[known:], _EVERY_LABEL, quantum)
+        self.points[known:n] = _decode_keys(keys[known:], _EVERY_LABEL, self.quantum)
         points = self.points[:n]
         grid = (self.origin[0], self.origin[1], self.side, self.shape[0], self.shape[1])
         _file_points(points, known, self.head, self.next, *grid)
@@ -464,9 +472,7 @@ def _file_points(points, start, head, nxt, gx, gy, side, nx, ny):
 @njit(cache=True, inline="always")
 def _near_any(px, py, boxes, tol):
     for k in range(boxes.shape[0]):
-        dx = max(boxes[k, 0] - px, 0.0, px - boxes[k, 2])
-        dy = max(boxes[k, 1] - py, 0.0, py - boxes[k, 3])
-        if dx * dx + dy * dy <= tol * tol:
+        if _near_box(px, py, boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3], tol):
             return True
     return False
 
@@ -493,9 +499,7 @@ def _near_changes(points, flags, head, nxt, gx, gy, side, nx, ny, gone, new, tol
                     while p >= 0:
                         if p < known and not seen[p] and flags[p] == was:
                             px, py = points[p, 0], points[p, 1]
-                            dx = max(x0 - px, 0.0, px - x1)
-                            dy = max(y0 - py, 0.0, py - y1)
-                            if dx * dx + dy * dy <= tol * tol:
+                            if _near_box(px, py, x0, y0, x1, y1, tol):
                                 seen[p] = True
                                 if not was:
                                     found[nf] = p
@@ -511,8 +515,7 @@ def _near_changes(points, flags, head, nxt, gx, gy, side, nx, ny, gone, new, tol
 def _box_changes(before, now):
     """The rows of ``before`` whose box (to the bit) is not in ``now``, and the rows of
     ``now`` whose box is not in ``before``: a hash set of before's rows, probed by now's."""
-    mask = box_table_size(before.shape[0]) - 1
-    table = np.full(mask + 1, -1, dtype=np.int64)
+    table = np.full(box_table_size(before.shape[0]), -1, dtype=np.int64)
     kept = np.zeros(before.shape[0], dtype=np.bool_)
     first = np.empty(before.shape[0], dtype=np.int64)  # the row equal to it filed first
     new = np.empty(now.shape[0], dtype=np.int64)
@@ -520,9 +523,7 @@ def _box_changes(before, now):
     for side in range(2):
         rows = before if side == 0 else now
         for r in range(rows.shape[0]):
-            i = box_bits_slot(rows, r, mask)
-            while table[i] >= 0 and not same_box_bits(before, table[i], rows, r):
-                i = (i + 1) & mask
+            i = box_slot(table, before, rows, r)
             if side == 0:
                 if table[i] < 0:
                     table[i] = r
@@ -632,12 +633,9 @@ def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
         for w in range(count):
             for t in range(max(windows[w, 0], 0), min(windows[w, 1], n - 1) + 1):
                 r, dx, dy = ranges[t], dxs[t], dys[t]
-                if hit[t] and not explained[t]:
-                    hx, hy = ox + r * dx, oy + r * dy
-                    ex = max(x0 - hx, 0.0, hx - x1)
-                    ey = max(y0 - hy, 0.0, hy - y1)
-                    if ex * ex + ey * ey <= tol * tol:
-                        explained[t] = True
+                if hit[t] and not explained[t] and _near_box(ox + r * dx, oy + r * dy, x0, y0,
+                                                             x1, y1, tol):
+                    explained[t] = True
                 free = r - tol if hit[t] else 0.0  # no-return beams are not judged
                 if not crossing[t] and free > 0:
                     crossing[t] = ray_box_entry(ox, oy, dx, dy, x0, y0, x1, y1) < free
