@@ -6,9 +6,12 @@ it does not change, holding what changed since the last evaluation (DELETE the b
 went, ADD the new ones), with a keyframe (DELETEALL, then every box) once the changes written
 since the last keyframe outnumber its boxes :data:`KEYFRAME_AFTER` times: Foxglove draws such
 deltas as they come, and the file grows with the changes, not with the map. And the same map
-as a ``nav_msgs/OccupancyGrid`` on ``/map`` (``occupancy``), which nav2 and RViz read. This
-module is the only one that knows those encodings; read them back with
-:func:`read_snapshots` and :func:`read_occupancy`.
+as a ``nav_msgs/OccupancyGrid`` (``occupancy``) the way nav2's costmaps send theirs: whole on
+``/map`` at the first evaluation and once the cells updated since outnumber its cells
+:data:`KEYFRAME_AFTER` times, and between those, on ``/map_updates``, a
+``map_msgs/OccupancyGridUpdate`` for each rectangle of cells that changed (RViz's Map display
+applies them; Foxglove draws only the whole grids). This module is the only one that knows
+those encodings; read them back with :func:`read_snapshots` and :func:`read_occupancy`.
 
     from pafart_tools.mapfile import read_snapshots
     for stamp_ns, boxes in read_snapshots("exp2-pafartna/map.mcap").items(): ...
@@ -32,38 +35,47 @@ from .logio import LogWriter
 from .logio import codecs as cdr
 from .occupancy import GridGeometry
 
-__all__ = ["GRID_TOPIC", "MAP_TOPIC", "METRICS_TOPIC", "BoxIds", "MapWriter", "read_occupancy",
-           "read_snapshots", "snapshot_at"]
+__all__ = ["GRID_TOPIC", "GRID_UPDATES_TOPIC", "MAP_TOPIC", "METRICS_TOPIC", "BoxIds",
+           "MapWriter", "read_occupancy", "read_snapshots", "snapshot_at"]
 
 MAP_TOPIC = "/map/fars"
 GRID_TOPIC = "/map"
+GRID_UPDATES_TOPIC = "/map_updates"  # nav2's and RViz's name for /map's updates
 METRICS_TOPIC = "/map/metrics"  # JSON, one message per evaluation: Foxglove plots them
 _TYPE = "visualization_msgs/msg/MarkerArray"
 _GRID_TYPE = "nav_msgs/msg/OccupancyGrid"
+_GRID_UPDATE_TYPE = "map_msgs/msg/OccupancyGridUpdate"
 _COLOUR = (0.85, 0.2, 0.2, 0.6)
 _Z = 0.01  # a hair above the floor, so the map draws over a grid at z = 0
-# A keyframe once the boxes added and deleted since the last one reach this many times its
-# boxes: reading any snapshot then decodes at most that many times the map, and the file stays
-# within (1 + 1/KEYFRAME_AFTER) of the changes themselves.
+# A keyframe once the boxes (cells) written since the last one reach this many times its
+# boxes (cells): reading any snapshot then decodes at most that many times the map, and the
+# file stays within (1 + 1/KEYFRAME_AFTER) of the changes themselves.
 KEYFRAME_AFTER = 4
+# Changed cells are sent as the bounding rectangles of touching tiles of this many cells a
+# side that hold a change. Intel lab (887 evaluations, 761 × 814 cells; zstd 9): 8 cells took
+# 0.32 MB, 16 0.34, 32 0.43, and one rectangle around every change 0.75.
+_GRID_TILE = 8
+# zstd 9 in 16 MB chunks. Intel lab's boxes and metrics: 0.82 MB at zstd's default level 3,
+# 0.62 MB at 9 (0.2 s to compress), 0.59 at 15 (0.7 s); in 4 MB chunks 0.68 MB at 9.
 _CHUNK_BYTES = 16 << 20
+_ZSTD_LEVEL = 9
 
 
 class MapWriter:
     """Write snapshots into ``path`` (a partial file until ``close``; ``abort`` removes it)."""
 
     def __init__(self, path: str | Path) -> None:
-        # zstd, in chunks of 16 MB: a grid repeats most of the last one, and zstd finds that
-        # only within a chunk. The Intel lab's 887 grids (620 KB each, 550 MB) took 6.3 MB in
-        # chunks of 1 MB, 1.96 MB in 8 MB and 1.66 MB in 16 MB, compressed as fast (0.3 s);
-        # reading one grid back then decompresses 16 MB (about 25 ms).
         self.writer = LogWriter(Path(path), {"source": "replay"}, compression="zstd",
-                                chunk_size=_CHUNK_BYTES).open()
+                                engine="sdk", chunk_size=_CHUNK_BYTES,
+                                compression_level=_ZSTD_LEVEL).open()
         self._metrics_channel: int | None = None
         self._stamps: list[int] = []  # of the snapshots, for the metrics written at the end
         self._ids = BoxIds()
         self._changes = 0  # boxes added or deleted since the last keyframe
         self._keyframe_size = -1  # boxes in the last keyframe; -1: none written yet
+        self._grid: np.ndarray | None = None  # the grid as the file has it now
+        self._grid_at: tuple = ()  # and its geometry
+        self._grid_updated = 0  # cells sent on /map_updates since /map's last whole grid
 
     def snapshot(self, stamp_ns: int, rects: np.ndarray,
                  occupancy: tuple[GridGeometry, np.ndarray] | None = None) -> None:
@@ -83,9 +95,27 @@ class MapWriter:
                                              _COLOUR, _Z, deleted=deleted)
         self.writer.write_raw(MAP_TOPIC, _TYPE, stamp_ns, message)
         if occupancy is not None:
-            g, grid = occupancy
+            self._write_grid(stamp_ns, *occupancy)
+
+    def _write_grid(self, stamp_ns: int, g: GridGeometry, grid: np.ndarray) -> None:
+        """The grid whole (a keyframe), or the rectangles that changed since the last one."""
+        grid = np.ascontiguousarray(grid, dtype=np.int8)
+        at = (g.x0, g.y0, g.resolution, grid.shape)
+        rects = None
+        if self._grid is not None and at == self._grid_at:
+            rects = _changed_rects(self._grid, grid, _GRID_TILE)
+            self._grid_updated += int((rects[:, 2] * rects[:, 3]).sum())
+        if rects is None or self._grid_updated > KEYFRAME_AFTER * grid.size:
             self.writer.write_raw(GRID_TOPIC, _GRID_TYPE, stamp_ns, cdr.encode_occupancy_grid(
                 stamp_ns, "map", g.resolution, (g.x0, g.y0), grid))
+            self._grid_updated = 0
+        else:
+            for x, y, width, height in rects.tolist():
+                self.writer.write_raw(GRID_UPDATES_TOPIC, _GRID_UPDATE_TYPE, stamp_ns,
+                                      cdr.encode_occupancy_grid_update(
+                                          stamp_ns, "map", x, y,
+                                          grid[y:y + height, x:x + width]))
+        self._grid, self._grid_at = grid.copy(), at
 
     def metrics(self, rows: list[dict]) -> None:
         """The evaluation rows (``t`` in seconds, metric values), one per snapshot in order, as
@@ -173,6 +203,43 @@ def _box_ids(before, before_ids, keys, free, next_id):
     return ids, added[:count], deleted, rest, next_id + count - reused
 
 
+@njit(cache=True)
+def _changed_rects(before, after, tile):
+    """The cells where ``after`` differs from ``before`` as rectangles (x, y, width, height):
+    each the cells of an 8-connected group of ``tile`` × ``tile`` tiles that hold a change,
+    their bounding box cut to the grid. Every changed cell is in one; none is empty."""
+    height, width = after.shape
+    rows, cols = (height + tile - 1) // tile, (width + tile - 1) // tile
+    marked = np.zeros((rows, cols), dtype=np.bool_)
+    for i in range(height):
+        for j in range(width):
+            if before[i, j] != after[i, j]:
+                marked[i // tile, j // tile] = True
+    rects = np.empty((rows * cols, 4), dtype=np.int64)
+    stack = np.empty(rows * cols, dtype=np.int64)
+    count = 0
+    for start in range(rows * cols):
+        if not marked[start // cols, start % cols]:
+            continue
+        marked[start // cols, start % cols] = False
+        stack[0], depth = start, 1
+        r0, r1, c0, c1 = rows, -1, cols, -1
+        while depth:
+            depth -= 1
+            r, c = stack[depth] // cols, stack[depth] % cols
+            r0, r1, c0, c1 = min(r0, r), max(r1, r), min(c0, c), max(c1, c)
+            for rr in range(max(r - 1, 0), min(r + 2, rows)):
+                for cc in range(max(c - 1, 0), min(c + 2, cols)):
+                    if marked[rr, cc]:
+                        marked[rr, cc] = False
+                        stack[depth] = rr * cols + cc
+                        depth += 1
+        x, y = c0 * tile, r0 * tile
+        rects[count] = x, y, min((c1 + 1) * tile, width) - x, min((r1 + 1) * tile, height) - y
+        count += 1
+    return rects[:count]
+
+
 @contextmanager
 def _reading(path: Path, what: str, error: type[Exception]) -> Iterator[None]:
     """mcap and the decoders raise many kinds on damaged input: one ``error`` line for all."""
@@ -212,17 +279,38 @@ def snapshot_at(path: str | Path, at_ns: int | None = None, error: type[Exceptio
 def read_occupancy(path: str | Path, at_ns: int | None = None,
                    error: type[Exception] = LogError
                    ) -> tuple[int, GridGeometry, np.ndarray] | None:
-    """The occupancy grid at ``at_ns`` (the last one at or before it, else the first; default
-    the last of all): its stamp, geometry and (height, width) int8 cells; None when the file
-    holds none (replayed without one)."""
+    """The occupancy grid at ``at_ns`` (as the last evaluation at or before it left it, else
+    the first; default the last of all): the last whole grid and the updates after it. Its
+    stamp (of the last message applied), geometry and (height, width) int8 cells; None when
+    the file holds none (replayed without one)."""
+    from mcap.reader import make_reader
+
     path = Path(path)
     with _reading(path, "occupancy grid", error):
         found = _last_at(path, GRID_TOPIC, at_ns, error)
         if found is None:
             return None
-        resolution, (x0, y0), grid = cdr.decode_occupancy_grid(found[1])
+        stamp, data = found
+        resolution, (x0, y0), grid = cdr.decode_occupancy_grid(data)
+        grid = grid.copy()
+        with open(regular_file(path, error), "rb") as f:  # the updates after it, in file order
+            for _, channel, message in make_reader(f).iter_messages(
+                    topics=[GRID_TOPIC, GRID_UPDATES_TOPIC], start_time=stamp,
+                    end_time=None if at_ns is None else max(at_ns, stamp) + 1,
+                    log_time_order=False):
+                if channel.topic == GRID_TOPIC:
+                    keyframe = message.log_time == stamp and bytes(message.data) == data
+                    if keyframe:  # from here on
+                        grid[:] = cdr.decode_occupancy_grid(data)[2]
+                    continue
+                x, y, cells = cdr.decode_occupancy_grid_update(message.data)
+                if x < 0 or y < 0 or x + cells.shape[1] > grid.shape[1] or \
+                        y + cells.shape[0] > grid.shape[0]:
+                    raise ValueError(f"an update at {message.log_time} outside the grid")
+                grid[y:y + cells.shape[0], x:x + cells.shape[1]] = cells
+                stamp = message.log_time
         resolution = float(f"{resolution:.7g}")  # the message's float32, as it was given
-        return found[0], GridGeometry(x0, y0, resolution, grid.shape[1], grid.shape[0]), grid
+        return stamp, GridGeometry(x0, y0, resolution, grid.shape[1], grid.shape[0]), grid
 
 
 def read_snapshots(path: str | Path, stamps: Iterable[int] | None = None,

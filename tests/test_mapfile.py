@@ -1,5 +1,5 @@
-"""map.mcap has one owner: what MapWriter writes, read_snapshots gives back exactly, and
-Foxglove's decoder (rosbags) sees the same boxes."""
+"""map.mcap has one owner: what MapWriter writes, read_snapshots and read_occupancy give back
+exactly, and a viewer's decoding (rosbags) sees the same boxes and grids."""
 
 from __future__ import annotations
 
@@ -15,13 +15,18 @@ from hypothesis.extra.numpy import arrays
 from pafart_tools import LogError
 from pafart_tools.logio import codecs
 from pafart_tools.mapfile import (
+    GRID_TOPIC,
+    GRID_UPDATES_TOPIC,
     KEYFRAME_AFTER,
     MAP_TOPIC,
     BoxIds,
     MapWriter,
+    _changed_rects,
+    read_occupancy,
     read_snapshots,
     snapshot_at,
 )
+from pafart_tools.occupancy import GridGeometry
 
 finite = st.floats(-1e4, 1e4, allow_nan=False)
 
@@ -242,3 +247,167 @@ def test_a_map_of_the_version_before_changes_still_reads(tmp_path: Path) -> None
     assert list(every) == [1, 2, 3]
     for t, boxes in written.items():
         assert np.array_equal(every[t], boxes)
+
+
+# ---- the occupancy grid: whole, then updates ------------------------------------------------
+
+
+def _tile_groups(before: np.ndarray, after: np.ndarray, tile: int) -> set[tuple]:
+    """The reference for _changed_rects: the tiles holding a change, grouped by flood fill
+    over a set, each group's bounding box in cells cut to the grid."""
+    height, width = after.shape
+    tiles = {(int(i) // tile, int(j) // tile) for i, j in np.argwhere(before != after)}
+    rects = set()
+    while tiles:
+        group, todo = [], [tiles.pop()]
+        while todo:
+            r, c = todo.pop()
+            group.append((r, c))
+            for near in [(r + dr, c + dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)]:
+                if near in tiles:
+                    tiles.remove(near)
+                    todo.append(near)
+        rows, cols = [r for r, _ in group], [c for _, c in group]
+        x, y = min(cols) * tile, min(rows) * tile
+        rects.add((x, y, min((max(cols) + 1) * tile, width) - x,
+                   min((max(rows) + 1) * tile, height) - y))
+    return rects
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), height=st.integers(1, 40), width=st.integers(1, 40),
+       tile=st.integers(1, 9), density=st.sampled_from([0.0, 0.002, 0.02, 0.2, 1.0]))
+def test_changed_rects_are_the_groups_of_tiles_that_changed(seed, height, width, tile,
+                                                            density) -> None:
+    rng = np.random.default_rng(seed)
+    before = rng.choice(np.array([-1, 0, 100], dtype=np.int8), (height, width))
+    after = before.copy()
+    flip = rng.random((height, width)) < density
+    after[flip] = np.where(before[flip] == 100, 0, 100)
+    rects = _changed_rects(before, after, tile)
+    assert set(map(tuple, rects.tolist())) == _tile_groups(before, after, tile)
+    assert len(rects) == len(set(map(tuple, rects.tolist())))
+    covered = np.zeros(after.shape, dtype=np.bool_)
+    for x, y, w, h in rects.tolist():
+        assert w > 0 and h > 0
+        covered[y:y + h, x:x + w] = True
+    assert covered[before != after].all()
+
+
+def _viewer_grids(path: Path) -> dict[int, np.ndarray]:
+    """What RViz's Map display holds after each message: a /map grid decoded by rosbags
+    replaces it, a /map_updates message copies its rows in, as map_msgs says; not our reader."""
+    from mcap.reader import make_reader
+
+    held, grid = {}, None
+    with open(path, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages(
+                topics=[GRID_TOPIC, GRID_UPDATES_TOPIC]):
+            m = codecs.typestore().deserialize_cdr(message.data, schema.name)
+            assert m.header.frame_id == "map"
+            if channel.topic == GRID_TOPIC:
+                assert schema.name == "nav_msgs/msg/OccupancyGrid"
+                grid = np.array(m.data, dtype=np.int8).reshape(m.info.height, m.info.width)
+            else:
+                assert schema.name == "map_msgs/msg/OccupancyGridUpdate"
+                assert m.x >= 0 and m.x + m.width <= grid.shape[1]
+                assert m.y >= 0 and m.y + m.height <= grid.shape[0]
+                grid[m.y:m.y + m.height, m.x:m.x + m.width] = np.asarray(
+                    m.data, dtype=np.int8).reshape(m.height, m.width)
+            held[message.log_time] = grid.copy()
+    return held
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 30))
+def test_grids_read_back_at_every_evaluation(tmp_path_factory, seed: int, steps: int) -> None:
+    """Grids that stay, change in a few cells, change whole or change size: read back at every
+    evaluation by our reader and by a viewer's, each update inside its grid, and the cells
+    updated since the last whole grid never more than KEYFRAME_AFTER times its cells."""
+    rng = np.random.default_rng(seed)
+    path = tmp_path_factory.mktemp("grids") / "map.mcap"
+    writer = MapWriter(path)
+    g = GridGeometry(-1.5, 2.0, 0.05, int(rng.integers(1, 30)), int(rng.integers(1, 30)))
+    grid = np.full(g.shape, -1, dtype=np.int8)
+    written = {}
+    for t in range(1, steps + 1):
+        kind = rng.integers(0, 8)
+        if kind == 7:
+            g = GridGeometry(g.x0, g.y0, g.resolution, int(rng.integers(1, 30)),
+                             int(rng.integers(1, 30)))
+            grid = np.full(g.shape, -1, dtype=np.int8)
+        cells = rng.random(g.shape) < (0.9 if kind == 6 else 0.0 if kind < 2 else 0.02)
+        grid[cells] = rng.choice(np.array([-1, 0, 100], dtype=np.int8), int(cells.sum()))
+        written[t] = (g, grid.copy())
+        writer.snapshot(t * 10, np.empty((0, 4)), written[t])
+    writer.close()
+    held = _viewer_grids(path)
+    for t, (g, grid) in written.items():
+        stamp, got_g, got = read_occupancy(path, t * 10)
+        assert np.array_equal(got, grid) and stamp <= t * 10
+        assert (got_g.x0, got_g.y0, got_g.resolution, got_g.shape) == \
+            (g.x0, g.y0, g.resolution, g.shape)
+        assert np.array_equal(held[max(s for s in held if s <= t * 10)], grid)
+        assert np.array_equal(read_occupancy(path, t * 10 + 5)[2], grid)  # between two
+    assert np.array_equal(read_occupancy(path, 0)[2], written[1][1])  # before the first
+    assert np.array_equal(read_occupancy(path)[2], written[steps][1])
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        updated, size = 0, 0
+        for _, channel, message in make_reader(f).iter_messages(
+                topics=[GRID_TOPIC, GRID_UPDATES_TOPIC]):
+            if channel.topic == GRID_TOPIC:
+                updated, size = 0, codecs.decode_occupancy_grid(message.data)[2].size
+            else:
+                updated += codecs.decode_occupancy_grid_update(message.data)[2].size
+                assert updated <= KEYFRAME_AFTER * size
+
+
+def test_a_grid_that_changes_a_little_is_written_whole_once(tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    g = GridGeometry(0.0, 0.0, 0.05, 200, 150)
+    grid = np.full(g.shape, -1, dtype=np.int8)
+    writer = MapWriter(tmp_path / "map.mcap")
+    for t in range(50):
+        grid[(7 * t) % 150, (13 * t) % 200] = 0
+        writer.snapshot(t, np.empty((0, 4)), (g, grid))
+    writer.close()
+    with open(tmp_path / "map.mcap", "rb") as f:
+        sizes = {}
+        for _, channel, message in make_reader(f).iter_messages(
+                topics=[GRID_TOPIC, GRID_UPDATES_TOPIC]):
+            sizes.setdefault(channel.topic, []).append(len(message.data))
+    assert len(sizes[GRID_TOPIC]) == 1 and len(sizes[GRID_UPDATES_TOPIC]) == 49
+    assert max(sizes[GRID_UPDATES_TOPIC]) < 200  # one tile of 8 × 8 cells, and the header
+    assert np.array_equal(read_occupancy(tmp_path / "map.mcap")[2], grid)
+
+
+def test_a_grid_of_the_version_before_updates_still_reads(tmp_path: Path) -> None:
+    """Bundles written before /map_updates hold the whole grid at every evaluation."""
+    from pafart_tools.logio import LogWriter
+
+    rng = np.random.default_rng(3)
+    grids = {t: rng.choice(np.array([-1, 0, 100], dtype=np.int8), (4, 6)) for t in (5, 6, 7)}
+    with LogWriter(tmp_path / "map.mcap", {"source": "replay"}, compression="zstd") as writer:
+        for t, grid in grids.items():
+            writer.write_raw(GRID_TOPIC, "nav_msgs/msg/OccupancyGrid", t,
+                             codecs.encode_occupancy_grid(t, "map", 0.1, (1.0, 2.0), grid))
+    for t, grid in grids.items():
+        assert read_occupancy(tmp_path / "map.mcap", t)[0] == t
+        assert np.array_equal(read_occupancy(tmp_path / "map.mcap", t)[2], grid)
+
+
+def test_an_update_outside_its_grid_is_one_error(tmp_path: Path) -> None:
+    from pafart_tools.logio import LogWriter
+
+    grid = np.zeros((4, 6), dtype=np.int8)
+    with LogWriter(tmp_path / "map.mcap", {"source": "replay"}, compression="zstd") as writer:
+        writer.write_raw(GRID_TOPIC, "nav_msgs/msg/OccupancyGrid", 1,
+                         codecs.encode_occupancy_grid(1, "map", 0.1, (0.0, 0.0), grid))
+        writer.write_raw(GRID_UPDATES_TOPIC, "map_msgs/msg/OccupancyGridUpdate", 2,
+                         codecs.encode_occupancy_grid_update(2, "map", 5, 0, grid[:2, :2]))
+    assert np.array_equal(read_occupancy(tmp_path / "map.mcap", 1)[2], grid)
+    with pytest.raises(LogError, match=r"map\.mcap: damaged occupancy grid .*outside the grid"):
+        read_occupancy(tmp_path / "map.mcap", 2)

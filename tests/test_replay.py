@@ -192,9 +192,11 @@ def test_map_mcap_holds_the_fars(smoke_log: Path, tmp_path: Path) -> None:
     run = replay(smoke_log, tmp_path / "b", every=5.0)
     with open(run.path / "map.mcap", "rb") as f:
         messages = [(c.topic, m) for _, c, m in make_reader(f).iter_messages()]
-    assert {t for t, _ in messages} == {"/map/fars", "/map", "/map/metrics"}
-    for topic in ("/map/fars", "/map", "/map/metrics"):  # one of each per evaluation
+    assert {t for t, _ in messages} == {"/map/fars", "/map", "/map_updates", "/map/metrics"}
+    for topic in ("/map/fars", "/map/metrics"):  # one of each per evaluation
         assert sum(t == topic for t, _ in messages) == len(run.timeseries), topic
+    grid_stamps = {m.log_time for t, m in messages if t in ("/map", "/map_updates")}
+    assert grid_stamps <= {m.log_time for t, m in messages if t == "/map/fars"}
     metrics = [json.loads(m.data) for t, m in messages if t == "/map/metrics"]
     for row, sent in zip(run.timeseries, metrics, strict=True):
         for key, value in row.items():

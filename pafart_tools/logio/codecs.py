@@ -26,6 +26,7 @@ __all__ = [
     "decode_box_markers",
     "decode_laser_scan",
     "decode_occupancy_grid",
+    "decode_occupancy_grid_update",
     "decode_odometry_pose",
     "decode_pose_stamped",
     "decode_triangle_points",
@@ -35,6 +36,7 @@ __all__ = [
     "encode_laser_scans",
     "encode_motion",
     "encode_occupancy_grid",
+    "encode_occupancy_grid_update",
     "encode_odometry",
     "encode_odometry_many",
     "encode_path",
@@ -751,15 +753,54 @@ def decode_occupancy_grid(data: bytes | memoryview) -> tuple[float, tuple[float,
     return float(info.resolution), (info.origin.position.x, info.origin.position.y), grid
 
 
+# ---- map_msgs/msg/OccupancyGridUpdate ------------------------------------------------------
+
+# Not among rosbags' stored types; the definition is map_msgs' (the same in ROS 1 and 2).
+_GRID_UPDATE = "map_msgs/msg/OccupancyGridUpdate"
+_GRID_UPDATE_MSG = """std_msgs/Header header
+int32 x
+int32 y
+uint32 width
+uint32 height
+int8[] data
+"""
+
+
+def encode_occupancy_grid_update(stamp_ns: int, frame_id: str, x: int, y: int,
+                                 cells: np.ndarray) -> bytes:
+    """New values for the (height, width) cells whose lower-left cell is column ``x``, row
+    ``y`` of the grid last sent whole (nav2's costmap and RViz's Map display apply these)."""
+    m = typestore().types
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    height, width = cells.shape
+    message = m[_GRID_UPDATE](
+        header=m["std_msgs/msg/Header"](stamp=m["builtin_interfaces/msg/Time"](sec=sec,
+                                                                               nanosec=nsec),
+                                        frame_id=frame_id),
+        x=int(x), y=int(y), width=width, height=height,
+        data=np.ascontiguousarray(cells, dtype=np.int8).reshape(-1))
+    return serialize(message, _GRID_UPDATE)
+
+
+def decode_occupancy_grid_update(data: bytes | memoryview) -> tuple[int, int, np.ndarray]:
+    """Column and row of the lower-left cell, and the (height, width) int8 cells."""
+    msg = typestore().deserialize_cdr(bytes(data), _GRID_UPDATE)
+    cells = np.asarray(msg.data, dtype=np.int8).reshape(msg.height, msg.width)
+    return int(msg.x), int(msg.y), cells
+
+
 # ---- schemas and cold types -----------------------------------------------------------------
 
 
 @cache
 def typestore():
-    """rosbags' ROS 2 Humble type store: schema texts and the cold message types."""
-    from rosbags.typesys import Stores, get_typestore
+    """rosbags' ROS 2 Humble type store, with map_msgs' OccupancyGridUpdate: schema texts and
+    the cold message types."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    return get_typestore(Stores.ROS2_HUMBLE)
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    store.register(get_types_from_msg(_GRID_UPDATE_MSG, _GRID_UPDATE))
+    return store
 
 
 @cache

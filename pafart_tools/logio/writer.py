@@ -48,14 +48,16 @@ class LogWriter:
     to the chunk in bulk) or ``"sdk"`` (foxglove-sdk's, in Rust: several times faster per
     message, for logs written step by step; its messages' sequence numbers and publish times
     are its own, and its header names it as the library).
-    ``chunk_size``: bytes of messages per chunk before compression (the mcap engine's; a
-    bundle's map.mcap takes 16 MB chunks so that zstd finds each grid's repeat of the last).
+    ``chunk_size``: bytes of messages per chunk before compression (None: the engine's own,
+    1 MB for mcap's). ``compression_level``: zstd's level, with the sdk engine (0: its default;
+    a bundle's map.mcap takes 9, see mapfile).
     """
 
     def __init__(self, path: str | Path, metadata: dict[str, Any] | None, *, overwrite: bool = True,
                  laser_mount: Pose2D = _NO_OFFSET, frames: c.Frames = c.Frames(),  # noqa: B008
                  compression: str = "lz4", recording: str | Path | None = None,
-                 engine: str = "mcap", chunk_size: int = 1 << 20) -> None:
+                 engine: str = "mcap", chunk_size: int | None = None,
+                 compression_level: int = 0) -> None:
         if engine not in ("mcap", "sdk"):
             raise ValueError(f"engine must be mcap or sdk, got {engine!r}")
         self.path = Path(path)
@@ -67,6 +69,7 @@ class LogWriter:
         self._mount = laser_mount
         self._compression = compression  # "lz4" (fast, the logs) or "zstd" (small)
         self._chunk_size = chunk_size
+        self._compression_level = compression_level
         self._file = None
         self._tmp: Path | None = None
         self._writer = None
@@ -102,10 +105,11 @@ class LogWriter:
             raise
         try:  # a failure here is before __enter__ returns: __exit__ would not clean up
             if self._engine == "sdk" and not isinstance(self._file, _Unseekable):
-                self._writer = _SdkWriter(self._file, self._compression)
+                self._writer = _SdkWriter(self._file, self._compression, self._chunk_size,
+                                          self._compression_level)
             else:
                 self._writer = _bulk_writer_class()(
-                    self._file, chunk_size=self._chunk_size,
+                    self._file, chunk_size=self._chunk_size or 1 << 20,
                     compression=CompressionType[self._compression.upper()])
             self._writer.start(profile="ros2", library=f"pafart-tools {__version__}")
             if self._metadata is not None:  # None: the caller copies a log's own record
@@ -439,7 +443,8 @@ class _SdkWriter:
     against mcap's 45k per second here (bench/bench_record.py shows the whole effect).
     """
 
-    def __init__(self, f, compression: str) -> None:
+    def __init__(self, f, compression: str, chunk_size: int | None = None,
+                 compression_level: int = 0) -> None:
         import logging
 
         import foxglove
@@ -451,8 +456,11 @@ class _SdkWriter:
             logger.addHandler(logging.NullHandler())
         self._stream = _KeptError(f)
         self._context = foxglove.Context()
+        # zstd in one thread: the same bytes whatever the machine's cores
         options = MCAPWriteOptions(compression=getattr(MCAPCompression, compression.title()),
-                                   profile="ros2")
+                                   profile="ros2", compression_level=compression_level,
+                                   compression_threads=0,
+                                   **({} if chunk_size is None else {"chunk_size": chunk_size}))
         self._writer = self._call(foxglove.open_mcap, self._stream, context=self._context,
                                   writer_options=options)
         self._schemas: dict[int, Any] = {}
