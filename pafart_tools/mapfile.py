@@ -109,13 +109,13 @@ class MapWriter:
             self.writer.write_raw(GRID_TOPIC, _GRID_TYPE, stamp_ns, cdr.encode_occupancy_grid(
                 stamp_ns, "map", g.resolution, (g.x0, g.y0), grid))
             self._grid_updated = 0
-        else:
-            for x, y, width, height in rects.tolist():
-                self.writer.write_raw(GRID_UPDATES_TOPIC, _GRID_UPDATE_TYPE, stamp_ns,
-                                      cdr.encode_occupancy_grid_update(
-                                          stamp_ns, "map", x, y,
-                                          grid[y:y + height, x:x + width]))
-        self._grid, self._grid_at = grid.copy(), at
+            self._grid, self._grid_at = grid.copy(), at
+            return
+        for x, y, width, height in rects.tolist():
+            cells = grid[y:y + height, x:x + width]
+            self.writer.write_raw(GRID_UPDATES_TOPIC, _GRID_UPDATE_TYPE, stamp_ns,
+                                  cdr.encode_occupancy_grid_update(stamp_ns, "map", x, y, cells))
+            self._grid[y:y + height, x:x + width] = cells
 
     def metrics(self, rows: list[dict]) -> None:
         """The evaluation rows (``t`` in seconds, metric values), one per snapshot in order, as
@@ -203,22 +203,46 @@ def _box_ids(before, before_ids, keys, free, next_id):
     return ids, added[:count], deleted, rest, next_id + count - reused
 
 
+def _changed_rects(before: np.ndarray, after: np.ndarray, tile: int) -> np.ndarray:
+    """The cells where ``after`` differs from ``before`` (int8 grids of one shape) as
+    rectangles (x, y, width, height): each the cells of an 8-connected group of ``tile`` ×
+    ``tile`` tiles that hold a change, their bounding box cut to the grid. Every changed cell
+    is in one; none is empty.
+
+    The grids are compared eight cells at a time by numpy, and cell by cell only in the words
+    that differ: on the Intel lab's 620k cells 0.28 ms, where a kernel cell by cell took 0.8
+    and one word by word 0.5 (the two grids are 1.2 MB, read from memory: that is the cost)."""
+    a, b = before.reshape(-1), after.reshape(-1)
+    words = a.shape[0] // 8
+    differ = np.flatnonzero(a[:8 * words].view(np.uint64) != b[:8 * words].view(np.uint64))
+    marked = _changed_tiles(a, b, differ, 8 * words, after.shape[0], after.shape[1], tile)
+    return _tile_groups(marked, tile, after.shape[0], after.shape[1])
+
+
 @njit(cache=True)
-def _changed_rects(before, after, tile):
-    """The cells where ``after`` differs from ``before`` as rectangles (x, y, width, height):
-    each the cells of an 8-connected group of ``tile`` × ``tile`` tiles that hold a change,
-    their bounding box cut to the grid. Every changed cell is in one; none is empty."""
-    height, width = after.shape
-    rows, cols = (height + tile - 1) // tile, (width + tile - 1) // tile
-    marked = np.zeros((rows, cols), dtype=np.bool_)
-    for i in range(height):
-        for j in range(width):
-            if before[i, j] != after[i, j]:
-                marked[i // tile, j // tile] = True
+def _changed_tiles(a, b, words, tail, height, width, tile):
+    """The tiles holding a cell where the flat grids ``a`` and ``b`` differ, of the cells in
+    the given words (eight cells each) and from ``tail`` on."""
+    marked = np.zeros(((height + tile - 1) // tile, (width + tile - 1) // tile), dtype=np.bool_)
+    for k in words:
+        for c in range(8 * k, 8 * k + 8):
+            if a[c] != b[c]:
+                marked[c // width // tile, c % width // tile] = True
+    for c in range(tail, a.shape[0]):
+        if a[c] != b[c]:
+            marked[c // width // tile, c % width // tile] = True
+    return marked
+
+
+@njit(cache=True)
+def _tile_groups(marked, tile, height, width):
+    """The bounding boxes in cells (x, y, width, height) of the 8-connected groups of marked
+    tiles, cut to the grid (``marked`` is cleared)."""
+    rows, cols = marked.shape
     rects = np.empty((rows * cols, 4), dtype=np.int64)
     stack = np.empty(rows * cols, dtype=np.int64)
     count = 0
-    for start in range(rows * cols):
+    for start in np.flatnonzero(marked.ravel()):
         if not marked[start // cols, start % cols]:
             continue
         marked[start // cols, start % cols] = False

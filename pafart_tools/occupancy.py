@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit
 
 from .errors import ConfigError
+from .geometry import box_slot, box_table_size
 from .types import Pose2D, Scan
 
 __all__ = ["DEFAULT_RESOLUTION", "MAX_CELLS", "MAX_RESOLUTION", "MIN_RESOLUTION", "FreeSpace",
@@ -27,6 +28,9 @@ DEFAULT_RESOLUTION = 0.05
 MIN_RESOLUTION, MAX_RESOLUTION = 0.001, 100.0
 MAX_CELLS = 16_000_000  # 16 MB per snapshot: a 200 m × 200 m building at 0.05 m
 OCCUPIED, FREE, UNKNOWN = 100, 0, -1
+# FreeSpace.grid recomputes the tiles of 2**_TILE_SHIFT cells a side where a cell was freed or
+# a box came or went since the last call
+_TILE_SHIFT = 3
 
 
 class GridGeometry:
@@ -119,22 +123,141 @@ def _trace_scan(free, x0, y0, res, sx, sy, theta, angles, ranges, range_min, ran
             _trace(free, x0, y0, res, sx, sy, sx + r * np.cos(a), sy + r * np.sin(a))
 
 
+@njit(cache=True)
+def _tiles(shape):  # pragma: no cover - numba
+    """A tile mask for a grid of ``shape``: every tile to be computed."""
+    return np.ones(((shape[0] >> _TILE_SHIFT) + 1, (shape[1] >> _TILE_SHIFT) + 1),
+                   dtype=np.bool_)
+
+
 class FreeSpace:
-    """The cells observed free so far: crossed by a beam that returned."""
+    """The cells observed free so far (``free``: crossed by a beam that returned; written by
+    ``observe`` only), and the occupancy grid they make with a map's boxes, kept from one call
+    of ``grid`` to the next."""
 
     def __init__(self, geometry: GridGeometry) -> None:
         self.geometry = geometry
         self.free = np.zeros(geometry.shape, dtype=np.bool_)
+        self._stale = _tiles(geometry.shape)  # tiles grid() must recompute
+        self._seen = self.free.copy()  # free as the last grid() saw it
+        self._rows = (geometry.height, -1)  # the rows scans may have freed cells in since
+        self._grid = np.full(geometry.shape, UNKNOWN, dtype=np.int8)
+        self._cover = np.zeros(geometry.shape, dtype=np.int32)  # boxes covering each cell
+        self._ranges = np.empty((0, 4), dtype=np.uint64)  # their cells, at the last grid()
 
     def observe(self, scan: Scan, sensor: Pose2D) -> None:
         g = self.geometry
         _trace_scan(self.free, g.x0, g.y0, g.resolution, float(sensor.x), float(sensor.y),
                     float(sensor.theta), scan.angles_rad, scan.ranges_m,
                     float(scan.range_min), float(scan.range_max))
+        # Its beams end within range_max of the sensor. Why rows, not a mark per cell freed:
+        # a tile mask passed to the tracer made it 16 us per scan slower (70 against 56 on
+        # the Intel lab), where comparing these rows at grid() costs a few us per evaluation.
+        reach = float(scan.range_max) / g.resolution + 1.0
+        row = (float(sensor.y) - g.y0) / g.resolution
+        low, high = self._rows
+        if math.isfinite(row + reach):
+            self._rows = (min(low, max(0, math.floor(row - reach))),
+                          max(high, min(g.height - 1, math.floor(row + reach))))
+        else:
+            self._rows = (0, g.height - 1)
 
     def grid(self, rects: np.ndarray) -> np.ndarray:
-        """The occupancy grid (int8, rows from y min) with ``rects`` as the occupied boxes."""
-        return occupancy(rects, self.geometry, self.free)
+        """``occupancy(rects, geometry, free)``, read-only (the next call changes it): only
+        the tiles where a cell turned free or a box came or went since the last call are
+        recomputed. Why: building the whole grid at every evaluation was 0.8 ms of the Intel
+        lab's 620k cells, nearly once per scan there."""
+        g = self.geometry
+        low, high = self._rows
+        if low <= high:  # the tiles holding cells freed since
+            free, seen = self.free.reshape(-1), self._seen.reshape(-1)
+            start, stop = low * g.width, (high + 1) * g.width
+            words = (stop - start) // 8
+            differ = np.flatnonzero(free[start:start + 8 * words].view(np.uint64) !=
+                                    seen[start:start + 8 * words].view(np.uint64))
+            _mark_freed(free, seen, self._stale, differ, start, start + 8 * words, stop,
+                        g.width)
+            self._rows = (g.height, -1)
+        ranges = _cell_ranges(np.ascontiguousarray(rects, dtype=np.float64).reshape(-1, 4),
+                              g.x0, g.y0, g.resolution, g.width, g.height)
+        _refresh(self._grid, self._cover, self.free, self._stale, self._ranges, ranges)
+        self._ranges = ranges
+        view = self._grid.view()
+        view.flags.writeable = False
+        return view
+
+
+@njit(cache=True)
+def _mark_freed(free, seen, stale, words, start, tail, stop, width):  # pragma: no cover - numba
+    """Mark the tiles of the cells where ``free`` differs from ``seen`` (flat; the cells of
+    the given words of eight from ``start``, and those from ``tail`` to ``stop``), and bring
+    ``seen`` up to date there."""
+    for k in words:
+        for c in range(start + 8 * k, start + 8 * k + 8):
+            if free[c] != seen[c]:
+                seen[c] = free[c]
+                stale[(c // width) >> _TILE_SHIFT, (c % width) >> _TILE_SHIFT] = True
+    for c in range(tail, stop):
+        if free[c] != seen[c]:
+            seen[c] = free[c]
+            stale[(c // width) >> _TILE_SHIFT, (c % width) >> _TILE_SHIFT] = True
+
+
+@njit(cache=True)
+def _cell_ranges(rects, x0, y0, res, width, height):  # pragma: no cover - numba
+    """``_box_ranges`` in one kernel: the boxes' (lo_i, hi_i, lo_j, hi_j) as uint64 rows,
+    for the boxes that meet the grid."""
+    out = np.empty((rects.shape[0], 4), dtype=np.uint64)
+    count = 0
+    for b in range(rects.shape[0]):
+        lo_i, hi_i = np.floor((rects[b, 0] - x0) / res), np.floor((rects[b, 2] - x0) / res)
+        lo_j, hi_j = np.floor((rects[b, 1] - y0) / res), np.floor((rects[b, 3] - y0) / res)
+        if hi_i >= 0 and lo_i < width and hi_j >= 0 and lo_j < height:
+            out[count, 0] = np.uint64(min(max(lo_i, 0.0), width - 1.0))
+            out[count, 1] = np.uint64(min(max(hi_i, 0.0), width - 1.0))
+            out[count, 2] = np.uint64(min(max(lo_j, 0.0), height - 1.0))
+            out[count, 3] = np.uint64(min(max(hi_j, 0.0), height - 1.0))
+            count += 1
+    return out[:count]
+
+
+@njit(cache=True, inline="always")
+def _add_cover(cover, stale, cells, r, by):  # pragma: no cover - numba
+    lo_i, hi_i, lo_j, hi_j = int(cells[r, 0]), int(cells[r, 1]), int(cells[r, 2]), int(cells[r, 3])
+    cover[lo_j:hi_j + 1, lo_i:hi_i + 1] += by
+    stale[lo_j >> _TILE_SHIFT:(hi_j >> _TILE_SHIFT) + 1,
+          lo_i >> _TILE_SHIFT:(hi_i >> _TILE_SHIFT) + 1] = True
+
+
+@njit(cache=True)
+def _refresh(grid, cover, free, stale, before, after):  # pragma: no cover - numba
+    """The boxes' cells that went (rows of ``before`` not in ``after``, as multisets) leave
+    ``cover``, the new ones join it, and the stale tiles of ``grid`` are recomputed."""
+    table = np.full(box_table_size(before.shape[0]), -1, dtype=np.int64)
+    left = np.zeros(table.shape[0], dtype=np.int64)  # rows of the slot's value not matched
+    for r in range(before.shape[0]):
+        i = box_slot(table, before, before, r)
+        table[i] = r
+        left[i] += 1
+    for r in range(after.shape[0]):
+        i = box_slot(table, before, after, r)
+        if left[i] > 0:
+            left[i] -= 1
+        else:
+            _add_cover(cover, stale, after, r, 1)
+    for i in range(table.shape[0]):
+        for _ in range(left[i]):
+            _add_cover(cover, stale, before, table[i], -1)
+    height, width = grid.shape
+    tile = 1 << _TILE_SHIFT
+    for ti in range(stale.shape[0]):
+        for tj in range(stale.shape[1]):
+            if stale[ti, tj]:
+                stale[ti, tj] = False
+                for i in range(ti * tile, min((ti + 1) * tile, height)):
+                    for j in range(tj * tile, min((tj + 1) * tile, width)):
+                        grid[i, j] = OCCUPIED if cover[i, j] > 0 else \
+                            FREE if free[i, j] else UNKNOWN
 
 
 def _box_ranges(rects: np.ndarray, g: GridGeometry) -> tuple[np.ndarray, ...]:

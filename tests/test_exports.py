@@ -22,6 +22,7 @@ from pafart_tools.occupancy import (
     FREE,
     OCCUPIED,
     UNKNOWN,
+    FreeSpace,
     _trace_beams,
     box_cells,
     grid_geometry,
@@ -102,6 +103,35 @@ def test_beams_mark_exactly_the_cells_they_cross(seed: int) -> None:
     _trace_beams(free, g.x0, g.y0, g.resolution, sx, sy, ends[:, 0], ends[:, 1])
     expected = set().union(*(_crossed(sx, sy, ex, ey, g) for ex, ey in ends))
     assert {(i, j) for j, i in zip(*np.nonzero(free), strict=True)} == expected
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 12))
+def test_the_grid_kept_between_calls_equals_the_grid_built_afresh(seed: int, calls: int):
+    """FreeSpace.grid recomputes only where cells turned free or boxes came or went: after
+    scans from anywhere and maps that keep, lose, regain, duplicate and move boxes (inside,
+    across and outside the grid, thin ones and one over all of it), the grid is occupancy()'s."""
+    from pafart_tools.types import Pose2D, Scan
+
+    rng = np.random.default_rng(seed)
+    g = grid_geometry((-0.4, 0.2, 1.2 + rng.uniform(0, 2), 0.9 + rng.uniform(0, 2)),
+                      rng.uniform(0.02, 0.2))
+    lo = rng.uniform(-1.0, 3.0, size=(10, 2))
+    pool = np.hstack([lo, lo + rng.uniform(0, 0.5, size=(10, 2)) *
+                      (rng.uniform(size=(10, 1)) > 0.2)])
+    pool[0] = (-5.0, -5.0, 9.0, 9.0)
+    space = FreeSpace(g)
+    for _ in range(calls):
+        for _ in range(rng.integers(0, 3)):
+            beams = int(rng.integers(1, 40))
+            scan = Scan(0, rng.uniform(0.0, 3.0, beams), -math.pi, 2 * math.pi / beams, 0.05,
+                        2.5, "laser")
+            space.observe(scan, Pose2D(*rng.uniform(-0.5, 2.5, 2), rng.uniform(-4, 4)))
+        rects = pool[rng.integers(0, 10, rng.integers(0, 14))]
+        rects = rects[rects[:, 0] > -5] if rng.uniform() < 0.8 else rects
+        grid = space.grid(rects)
+        assert np.array_equal(grid, occupancy(rects, g, space.free))
+        assert not grid.flags.writeable
 
 
 @pytest.fixture(scope="module")

@@ -411,3 +411,20 @@ def test_an_update_outside_its_grid_is_one_error(tmp_path: Path) -> None:
     assert np.array_equal(read_occupancy(tmp_path / "map.mcap", 1)[2], grid)
     with pytest.raises(LogError, match=r"map\.mcap: damaged occupancy grid .*outside the grid"):
         read_occupancy(tmp_path / "map.mcap", 2)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 6), st.integers(0, 6), st.integers(-2**31, 2**31 - 1),
+       st.integers(-2**31, 2**31 - 1), _name, st.integers(0, 2**40), st.integers(0, 2**32 - 1))
+def test_grid_updates_are_valid_cdr(height, width, x, y, frame, stamp, seed) -> None:
+    """Every alignment the frame name and the cell count can give: rosbags reads the update
+    and writes it back byte for byte, and our decoder gets the cells."""
+    cells = np.random.default_rng(seed).integers(-1, 101, (height, width)).astype(np.int8)
+    data = codecs.encode_occupancy_grid_update(stamp, frame, x, y, cells)
+    ts = codecs.typestore()
+    message = ts.deserialize_cdr(data, "map_msgs/msg/OccupancyGridUpdate")
+    assert ts.serialize_cdr(message, "map_msgs/msg/OccupancyGridUpdate") == data
+    assert (message.header.frame_id, message.x, message.y) == (frame, x, y)
+    assert (message.header.stamp.sec, message.header.stamp.nanosec) == divmod(stamp, 10**9)
+    got_x, got_y, got = codecs.decode_occupancy_grid_update(data)
+    assert (got_x, got_y) == (x, y) and np.array_equal(got, cells)

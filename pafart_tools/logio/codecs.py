@@ -766,20 +766,17 @@ int8[] data
 """
 
 
+_GRID_UPDATE_FIELDS = struct.Struct("<iiIII")  # x, y, width, height, and the data's length
+
+
 def encode_occupancy_grid_update(stamp_ns: int, frame_id: str, x: int, y: int,
                                  cells: np.ndarray) -> bytes:
     """New values for the (height, width) cells whose lower-left cell is column ``x``, row
     ``y`` of the grid last sent whole (nav2's costmap and RViz's Map display apply these)."""
-    m = typestore().types
-    sec, nsec = divmod(stamp_ns, 1_000_000_000)
     height, width = cells.shape
-    message = m[_GRID_UPDATE](
-        header=m["std_msgs/msg/Header"](stamp=m["builtin_interfaces/msg/Time"](sec=sec,
-                                                                               nanosec=nsec),
-                                        frame_id=frame_id),
-        x=int(x), y=int(y), width=width, height=height,
-        data=np.ascontiguousarray(cells, dtype=np.int8).reshape(-1))
-    return serialize(message, _GRID_UPDATE)
+    head = _HEADER + _STAMP.pack(*divmod(stamp_ns, 1_000_000_000)) + _string(frame_id, 8)
+    return b"".join((head, _GRID_UPDATE_FIELDS.pack(x, y, width, height, width * height),
+                     np.ascontiguousarray(cells, dtype=np.int8).tobytes()))
 
 
 def decode_occupancy_grid_update(data: bytes | memoryview) -> tuple[int, int, np.ndarray]:
