@@ -210,6 +210,7 @@ class _Run:
         self.plan_eval = plan_eval
         self._trial_task: tuple | None = None
         self._unpredicted: list[dict[str, Any]] = []  # rows waiting for the next scan
+        self._evaluated: np.ndarray | None = None  # and the map they were made with
         self.free_space = free_space
         self.live = live
 
@@ -311,6 +312,7 @@ class _Run:
             row.update(dict.fromkeys(GROUND_TRUTH_METRICS, float("nan")))
         row.update(dict.fromkeys(PREDICTION_METRICS, float("nan")))
         self._unpredicted.append(row)
+        self._evaluated = rects
         occupancy = None if self.free_space is None else (self.free_space.geometry,
                                                           self.free_space.grid(rects))
         self.recorder.snapshot(stamp_ns, rects, occupancy)
@@ -327,7 +329,7 @@ class _Run:
         """The ground-truth-free metrics of the rows waiting: how well the map as it was at
         their evaluation (nothing has been learned since) predicts this scan, before the map
         learns it, in the map's own frame."""
-        metrics = beam_metrics(self._rects(), step.laser,
+        metrics = beam_metrics(self._evaluated, step.laser,
                                sensor_pose(robot, self.laser_mount), self.truth.tol,
                                self.perceptual_range)
         for row in self._unpredicted:
