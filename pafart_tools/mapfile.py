@@ -33,7 +33,7 @@ from .geometry import box_slot, box_table_size
 from .inputs import regular_file
 from .logio import LogWriter
 from .logio import codecs as cdr
-from .occupancy import GridGeometry
+from .occupancy import GridGeometry, changed_cells
 
 __all__ = ["GRID_TOPIC", "GRID_UPDATES_TOPIC", "MAP_TOPIC", "METRICS_TOPIC", "BoxIds",
            "MapWriter", "read_occupancy", "read_snapshots", "snapshot_at"]
@@ -207,31 +207,12 @@ def _changed_rects(before: np.ndarray, after: np.ndarray, tile: int) -> np.ndarr
     """The cells where ``after`` differs from ``before`` (int8 grids of one shape) as
     rectangles (x, y, width, height): each the cells of an 8-connected group of ``tile`` ×
     ``tile`` tiles that hold a change, their bounding box cut to the grid. Every changed cell
-    is in one; none is empty.
-
-    The grids are compared eight cells at a time by numpy, and cell by cell only in the words
-    that differ: on the Intel lab's 620k cells 0.28 ms, where a kernel cell by cell took 0.8
-    and one word by word 0.5 (the two grids are 1.2 MB, read from memory: that is the cost)."""
-    a, b = before.reshape(-1), after.reshape(-1)
-    words = a.shape[0] // 8
-    differ = np.flatnonzero(a[:8 * words].view(np.uint64) != b[:8 * words].view(np.uint64))
-    marked = _changed_tiles(a, b, differ, 8 * words, after.shape[0], after.shape[1], tile)
-    return _tile_groups(marked, tile, after.shape[0], after.shape[1])
-
-
-@njit(cache=True)
-def _changed_tiles(a, b, words, tail, height, width, tile):
-    """The tiles holding a cell where the flat grids ``a`` and ``b`` differ, of the cells in
-    the given words (eight cells each) and from ``tail`` on."""
-    marked = np.zeros(((height + tile - 1) // tile, (width + tile - 1) // tile), dtype=np.bool_)
-    for k in words:
-        for c in range(8 * k, 8 * k + 8):
-            if a[c] != b[c]:
-                marked[c // width // tile, c % width // tile] = True
-    for c in range(tail, a.shape[0]):
-        if a[c] != b[c]:
-            marked[c // width // tile, c % width // tile] = True
-    return marked
+    is in one; none is empty."""
+    height, width = after.shape
+    cells = changed_cells(before.reshape(-1), after.reshape(-1))
+    marked = np.zeros((-(-height // tile), -(-width // tile)), dtype=np.bool_)
+    marked[cells // width // tile, cells % width // tile] = True
+    return _tile_groups(marked, tile, height, width)
 
 
 @njit(cache=True)

@@ -25,6 +25,7 @@ from pafart_tools.occupancy import (
     FreeSpace,
     _trace_beams,
     box_cells,
+    changed_cells,
     grid_geometry,
     occupancy,
 )
@@ -103,6 +104,22 @@ def test_beams_mark_exactly_the_cells_they_cross(seed: int) -> None:
     _trace_beams(free, g.x0, g.y0, g.resolution, sx, sy, ends[:, 0], ends[:, 1])
     expected = set().union(*(_crossed(sx, sy, ex, ey, g) for ex, ey in ends))
     assert {(i, j) for j, i in zip(*np.nonzero(free), strict=True)} == expected
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 70), st.sampled_from([0.0, 0.05, 0.5]),
+       st.sampled_from([np.int8, np.bool_]))
+def test_changed_cells_are_where_the_arrays_differ(seed, n, density, kind) -> None:
+    rng = np.random.default_rng(seed)
+    a = rng.integers(0, 2, n).astype(kind)
+    b = a.copy()
+    flip = rng.random(n) < density
+    b[flip] = ~a[flip] if kind is np.bool_ else 1 - a[flip]
+    start = int(rng.integers(0, n + 1))
+    stop = int(rng.integers(start, n + 1))
+    expected = np.flatnonzero(a[start:stop] != b[start:stop]) + start
+    assert changed_cells(a, b, start, stop).tolist() == expected.tolist()
+    assert changed_cells(a, b).tolist() == np.flatnonzero(a != b).tolist()
 
 
 @settings(max_examples=60, deadline=None)
