@@ -212,7 +212,7 @@ def _cells_in_words(a, b, words, start, tail, stop):  # pragma: no cover - numba
 
 @njit(cache=True)
 def _cell_ranges(rects, x0, y0, res, width, height):  # pragma: no cover - numba
-    """``_box_ranges`` in one kernel: the boxes' (lo_i, hi_i, lo_j, hi_j) as uint64 rows,
+    """The boxes' first and last cell column and row (lo_i, hi_i, lo_j, hi_j) as uint64 rows,
     for the boxes that meet the grid."""
     out = np.empty((rects.shape[0], 4), dtype=np.uint64)
     count = 0
@@ -269,15 +269,9 @@ def _refresh(grid, cover, free, stale, before, after):  # pragma: no cover - num
 
 def _box_ranges(rects: np.ndarray, g: GridGeometry) -> tuple[np.ndarray, ...]:
     """Each box's first and last cell column and row, for the boxes that meet the grid."""
-    rects = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
-    lo_i = np.floor((rects[:, 0] - g.x0) / g.resolution)
-    hi_i = np.floor((rects[:, 2] - g.x0) / g.resolution)
-    lo_j = np.floor((rects[:, 1] - g.y0) / g.resolution)
-    hi_j = np.floor((rects[:, 3] - g.y0) / g.resolution)
-    inside = (hi_i >= 0) & (lo_i < g.width) & (hi_j >= 0) & (lo_j < g.height)
-    lo_i, hi_i = (np.clip(v[inside], 0, g.width - 1).astype(np.intp) for v in (lo_i, hi_i))
-    lo_j, hi_j = (np.clip(v[inside], 0, g.height - 1).astype(np.intp) for v in (lo_j, hi_j))
-    return lo_i, hi_i, lo_j, hi_j
+    ranges = _cell_ranges(np.ascontiguousarray(rects, dtype=np.float64).reshape(-1, 4),
+                          g.x0, g.y0, g.resolution, g.width, g.height).astype(np.intp)
+    return ranges[:, 0], ranges[:, 1], ranges[:, 2], ranges[:, 3]
 
 
 @njit(cache=True)
