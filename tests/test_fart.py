@@ -186,6 +186,17 @@ def test_signed_zeros_learn_the_full_searchs_bits(rho: float) -> None:
     assert np.array_equal(fast.weights.view(np.int64), slow.weights.view(np.int64))
 
 
+@pytest.mark.parametrize("index", [True, False])
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_a_match_of_exactly_rho_m_passes_vigilance(dim: int, index: bool) -> None:
+    """Eq. (2) is |I ∧ w_J| >= rho·M: a match on the threshold to the bit resonates. From the
+    box at 0.5, the input 0 matches 0.5·M exactly (0 + 0.5 per pair, summed exactly)."""
+    net = PAFARTNA(dim=dim, rho=0.5, index=index)
+    net.learn(np.full(dim, 0.5))
+    assert net.learn(np.zeros(dim)) == 0 and net.n_categories == 1
+    assert net.weights[0].tolist() == [0.0] * dim + [0.5] * dim
+
+
 @pytest.mark.parametrize("dim", [1, 3, 4])
 def test_other_dimensions_equal_full_search(dim: int) -> None:
     x = np.random.default_rng(dim).random((800, dim))
