@@ -19,7 +19,7 @@ cannot reach.
 ``--baseline REV`` also replays with the package as it was at git revision REV, each run right
 after this tree's (this machine's speed drifts by tens of per cent within minutes: only runs
 side by side compare), and says whether the two bundles are the same, table for table and map
-snapshot for map snapshot. ``--best K``: each row the best of K runs.
+snapshot for map snapshot (boxes and grid). ``--best K``: each row the best of K runs.
 """
 
 from __future__ import annotations
@@ -238,12 +238,15 @@ SAME = """
 import sys
 from pathlib import Path
 import numpy as np
-from pafart_tools.mapfile import read_snapshots
+from pafart_tools.mapfile import read_occupancy, read_snapshots
 a, b = Path(sys.argv[1]), Path(sys.argv[2])
 tables = all((a / f).read_bytes() == (b / f).read_bytes() for f in ("timeseries.csv", "trials.csv"))
 mine, theirs = read_snapshots(a / "map.mcap"), read_snapshots(b / "map.mcap")
 maps = mine.keys() == theirs.keys() and all(np.array_equal(mine[t], theirs[t]) for t in mine)
-print("yes" if tables and maps else "NO")
+grids = [(read_occupancy(a / "map.mcap", t), read_occupancy(b / "map.mcap", t)) for t in mine]
+grids = all((x is None) == (y is None) and (x is None or np.array_equal(x[2], y[2]))
+            for x, y in grids)
+print("yes" if tables and maps and grids else "NO")
 """
 
 
