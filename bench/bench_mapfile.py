@@ -71,6 +71,9 @@ def main() -> None:
     parser.add_argument("--baseline", metavar="REV",
                         help="also replay with the package at git REV and compare the maps")
     args = parser.parse_args()
+    for log in args.logs:
+        if not log.is_file():
+            parser.error(f"{log}: no such log")
     print(f"# {platform.machine()}, Python {platform.python_version()}; pafartna, one run each")
     header = (f"{'log':<22} {'code':<8} {'grid':>7} {'log MB':>7} {'map MB':>7} {'x log':>6} "
               f"{'/map/fars':>9} {'/map':>6} {'updates':>7} {'replay s':>8}"

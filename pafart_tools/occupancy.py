@@ -140,7 +140,7 @@ class FreeSpace:
         self.free = np.zeros(geometry.shape, dtype=np.bool_)
         self._stale = _tiles(geometry.shape)  # tiles grid() must recompute
         self._seen = self.free.copy()  # free as the last grid() saw it
-        self._rows = (geometry.height, -1)  # the rows scans may have freed cells in since
+        self._low, self._high = math.inf, -math.inf  # rows (as floats) scans reached since
         self._grid = np.full(geometry.shape, UNKNOWN, dtype=np.int8)
         self._cover = np.zeros(geometry.shape, dtype=np.int32)  # boxes covering each cell
         self._ranges = np.empty((0, 4), dtype=np.uint64)  # their cells, at the last grid()
@@ -153,14 +153,13 @@ class FreeSpace:
         # Its beams end within range_max of the sensor. Why rows, not a mark per cell freed:
         # a tile mask passed to the tracer made it 16 us per scan slower (70 against 56 on
         # the Intel lab), where comparing these rows at grid() costs a few us per evaluation.
-        reach = float(scan.range_max) / g.resolution + 1.0
-        row = (float(sensor.y) - g.y0) / g.resolution
-        low, high = self._rows
-        if math.isfinite(row + reach):
-            self._rows = (min(low, max(0, math.floor(row - reach))),
-                          max(high, min(g.height - 1, math.floor(row + reach))))
-        else:
-            self._rows = (0, g.height - 1)
+        row, reach = (sensor.y - g.y0) / g.resolution, scan.range_max / g.resolution + 1.0
+        if not (math.isfinite(row) and math.isfinite(reach)):
+            self._low, self._high = -math.inf, math.inf  # every row, until grid()
+        if row - reach < self._low:
+            self._low = row - reach
+        if row + reach > self._high:
+            self._high = row + reach
 
     def grid(self, rects: np.ndarray) -> np.ndarray:
         """``occupancy(rects, geometry, free)``, read-only (the next call changes it): only
@@ -168,13 +167,16 @@ class FreeSpace:
         recomputed. Why: building the whole grid at every evaluation was 0.8 ms of the Intel
         lab's 620k cells, nearly once per scan there."""
         g = self.geometry
-        low, high = self._rows
-        if low <= high:  # the tiles holding cells freed since
+        if not self._low > self._high:  # the tiles holding cells freed since
+            low, high = 0, g.height - 1
+            if math.isfinite(self._low) and math.isfinite(self._high):
+                low = min(max(math.floor(self._low), 0), g.height)
+                high = min(max(math.floor(self._high), -1), g.height - 1)
             freed = changed_cells(self.free.reshape(-1), self._seen.reshape(-1),
-                                  low * g.width, (high + 1) * g.width)
+                                  low * g.width, max(high + 1, low) * g.width)
             self._seen.reshape(-1)[freed] = True
             self._stale[(freed // g.width) >> _TILE_SHIFT, (freed % g.width) >> _TILE_SHIFT] = True
-            self._rows = (g.height, -1)
+            self._low, self._high = math.inf, -math.inf
         ranges = _cell_ranges(np.ascontiguousarray(rects, dtype=np.float64).reshape(-1, 4),
                               g.x0, g.y0, g.resolution, g.width, g.height)
         _refresh(self._grid, self._cover, self.free, self._stale, self._ranges, ranges)

@@ -126,8 +126,9 @@ def test_changed_cells_are_where_the_arrays_differ(seed, n, density, kind) -> No
 @given(st.integers(0, 2**32 - 1), st.integers(1, 12))
 def test_the_grid_kept_between_calls_equals_the_grid_built_afresh(seed: int, calls: int):
     """FreeSpace.grid recomputes only where cells turned free or boxes came or went: after
-    scans from anywhere and maps that keep, lose, regain, duplicate and move boxes (inside,
-    across and outside the grid, thin ones and one over all of it), the grid is occupancy()'s."""
+    scans from anywhere (some of unbounded range) and maps that keep, lose, regain,
+    duplicate and move boxes (inside, across and outside the grid, thin ones and one over all
+    of it), the grid is occupancy()'s."""
     from pafart_tools.types import Pose2D, Scan
 
     rng = np.random.default_rng(seed)
@@ -142,7 +143,7 @@ def test_the_grid_kept_between_calls_equals_the_grid_built_afresh(seed: int, cal
         for _ in range(rng.integers(0, 3)):
             beams = int(rng.integers(1, 40))
             scan = Scan(0, rng.uniform(0.0, 3.0, beams), -math.pi, 2 * math.pi / beams, 0.05,
-                        2.5, "laser")
+                        2.5 if rng.uniform() < 0.8 else math.inf, "laser")
             space.observe(scan, Pose2D(*rng.uniform(-0.5, 2.5, 2), rng.uniform(-4, 4)))
         rects = pool[rng.integers(0, 10, rng.integers(0, 14))]
         rects = rects[rects[:, 0] > -5] if rng.uniform() < 0.8 else rects
