@@ -19,6 +19,12 @@ def package_at(rev: str, where: Path) -> Path:
     return tree
 
 
+def trees(rev: str | None, where: Path) -> list[tuple[str, Path | None]]:
+    """The code a benchmark runs: this tree (``None``: as installed) and, with ``rev``, the
+    package as it was there, each with its name for the table."""
+    return [("this", None)] + ([(rev[:8], package_at(rev, where))] if rev else [])
+
+
 def environment(tree: Path | None) -> dict[str, str]:
     """This process's environment, with ``tree`` (if any) first on PYTHONPATH."""
     env = dict(os.environ)

@@ -20,7 +20,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from _baseline import environment, package_at
+from _baseline import environment, trees
 
 from pafart_tools.logio.carmen import import_carmen
 
@@ -85,9 +85,7 @@ def main() -> None:
         if not logs:
             logs = [Path(tmp) / "intel-lab.mcap"]
             import_carmen(REAL / "intel-lab-gfs-corrected" / "intel-corrected.log.gz", logs[0])
-        codes = [("this", None)]
-        if args.baseline:
-            codes.append((args.baseline[:8], package_at(args.baseline, Path(tmp))))
+        codes = trees(args.baseline, Path(tmp))
         for log in logs:
             for grid in ("default", "0"):
                 for name, tree in codes:

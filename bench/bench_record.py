@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _baseline import environment, package_at
+from _baseline import environment, trees
 
 from pafart_tools.record import record
 from pafart_tools.scenarios import builtin_scenarios
@@ -62,13 +62,11 @@ def main() -> None:
     if args.json:
         print(json.dumps(_rows(args.repeat)))
         return
-    codes: list[tuple[str, Path | None]] = [("this", None)]
     print(f"# {platform.machine()}, Python {platform.python_version()}; best of 3")
     print(f"{'scenario':<28} {'code':<8} {'trials':>6} {'scans':>7} {'seconds':>8} "
           f"{'scans/s':>9}")
     with tempfile.TemporaryDirectory() as tmp:
-        if args.baseline:
-            codes.append((args.baseline[:8], package_at(args.baseline, Path(tmp))))
+        codes = trees(args.baseline, Path(tmp))
         tables: dict[str, list] = {}
         for _ in range(3 if args.baseline else 1):
             for name, tree in codes:

@@ -34,7 +34,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from _baseline import environment, package_at
+from _baseline import environment, trees
 
 from pafart_tools.record import record
 from pafart_tools.scenarios import builtin_scenarios
@@ -282,9 +282,7 @@ def main() -> None:
     print(header)
     print("-" * len(header))
     with tempfile.TemporaryDirectory() as tmp:
-        codes = [("this", None)]
-        if args.baseline:
-            codes.append((args.baseline[:8], package_at(args.baseline, Path(tmp))))
+        codes = trees(args.baseline, Path(tmp))
         for repeat in args.repeat:
             log = Path(tmp) / f"log{repeat}.mcap"
             scans = _log(log, repeat)
