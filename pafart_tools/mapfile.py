@@ -296,17 +296,16 @@ def read_occupancy(path: str | Path, at_ns: int | None = None,
         if found is None:
             return None
         stamp, data = found
-        resolution, (x0, y0), grid = cdr.decode_occupancy_grid(data)
-        grid = grid.copy()
+        resolution, (x0, y0), whole = cdr.decode_occupancy_grid(data)
+        grid = whole.copy()
         with open(regular_file(path, error), "rb") as f:  # the updates after it, in file order
             for _, channel, message in make_reader(f).iter_messages(
                     topics=[GRID_TOPIC, GRID_UPDATES_TOPIC], start_time=stamp,
                     end_time=None if at_ns is None else max(at_ns, stamp) + 1,
                     log_time_order=False):
                 if channel.topic == GRID_TOPIC:
-                    keyframe = message.log_time == stamp and bytes(message.data) == data
-                    if keyframe:  # from here on
-                        grid[:] = cdr.decode_occupancy_grid(data)[2]
+                    if message.log_time == stamp and bytes(message.data) == data:
+                        grid[:] = whole  # that grid: the updates from here on
                     continue
                 x, y, cells = cdr.decode_occupancy_grid_update(message.data)
                 if x < 0 or y < 0 or x + cells.shape[1] > grid.shape[1] or \
