@@ -12,6 +12,10 @@
 # afresh. Do not run `mutmut show`/`results` in the copy while a run goes on: they rewrite the
 # cache's line table, and the run then fails ("Attribute Mutant.line is required") and hangs;
 # `--results` here reads the cache without mutmut.
+#
+# Each mutant first runs only the tests that reach its line, fastest first, then (if they all
+# pass) the module's whole list: bench/mutmut_config.py, which also skips `cache=True` →
+# `cache=False` in numba decorators (equivalent: caching only).
 set -euo pipefail
 
 repo=$(cd "$(dirname "$0")/.." && pwd)
@@ -76,8 +80,10 @@ if [[ ! -f $work/commit || $(cat "$work/commit") != "$head" || ! -d $tree ]]; th
     mkdir -p "$tree"
     git -C "$repo" archive HEAD | tar -x -C "$tree"
     echo "$head" > "$work/commit"
-    "$venv/bin/pip" install -q -e "$tree[test]" 'mutmut>=2.5,<3'
+    "$venv/bin/pip" install -q -e "$tree[test]" 'mutmut>=2.5,<3' pytest-cov
 fi
+"$venv/bin/python" -c "import pytest_cov" 2>/dev/null || "$venv/bin/pip" install -q pytest-cov
+cp "$repo/bench/mutmut_config.py" "$tree/"
 
 cd "$tree"
 export NUMBA_CACHE_DIR=$work/numba
@@ -90,6 +96,19 @@ export NUMBA_BOUNDSCHECK=1
 export PYTHONDONTWRITEBYTECODE=1
 find "$tree" -name __pycache__ -type d -prune -exec rm -rf {} +
 for module in "${modules[@]}"; do
+    # Which tests reach each line (bench/mutmut_config.py): one coverage run of the module's
+    # tests with numba's JIT off, made once per copy.
+    select=$tree/.mutation-select.$module.json
+    if [[ ! -f $select ]]; then
+        echo "== which of ${tests[$module]} reach each line of ${source[$module]} (JIT off)"
+        # shellcheck disable=SC2086
+        NUMBA_DISABLE_JIT=1 COVERAGE_FILE=$tree/.coverage.$module "$venv/bin/python" -m pytest \
+            -o addopts= -q -p no:cacheprovider --cov=pafart_tools --cov-context=test \
+            --cov-report= --junitxml="$tree/.junit.$module.xml" ${tests[$module]} >/dev/null \
+            || echo "(some tests fail with the JIT off; the lines they reached still count)"
+        "$venv/bin/python" mutmut_config.py build "$tree/.coverage.$module" \
+            "$tree/.junit.$module.xml" "${source[$module]}" "$select"
+    fi
     echo "== mutmut on ${source[$module]} (tests: ${tests[$module]})"
     # mutmut 2 counts only exit status 1 as killed: a mutant that crashes the tests (a numba
     # kernel handed garbage segfaults) or breaks their collection (2) would "survive", so the
@@ -99,8 +118,12 @@ for module in "${modules[@]}"; do
     # one process, as the per-mutant times and limits were measured (addopts asks pytest-xdist
     # for one worker per core; a copy made before it had no xdist). mutmut exits non-zero
     # when mutants survive; the table below says how many.
+    pytest="timeout -k 5 ${limit[$module]} $venv/bin/python -m pytest -o addopts= -x -q -p no:cacheprovider"
+    # The selected tests first (pre_mutation); --rerun-all: the whole list for what they miss.
+    PAFART_MUTATION_SELECT=$select PAFART_MUTATION_ARGS=$tree/.mutant-tests \
+    PAFART_MUTATION_SELECTED_RUNNER="bash -c '$pytest @$tree/.mutant-tests || exit 1'" \
     "$venv/bin/mutmut" run --paths-to-mutate "${source[$module]}" --tests-dir tests \
-        --runner "bash -c 'timeout -k 5 ${limit[$module]} $venv/bin/python -m pytest -o addopts= -x -q -p no:cacheprovider ${tests[$module]} || exit 1'" \
+        --runner "bash -c '$pytest ${tests[$module]} || exit 1'" --rerun-all \
         --test-time-base 120 --no-progress || true
 done
 summary

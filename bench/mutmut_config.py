@@ -1,0 +1,117 @@
+"""Per-mutant test selection for mutmut 2 (copied into the mutation tree by bench/mutation.sh).
+
+A mutant's tests ran the module's whole test list, ~35 s a mutant on this VM: 18 CPU-hours for
+the four modules. Only the tests that execute the mutated statement can kill it, so:
+
+    python mutmut_config.py build COVERAGE JUNIT SOURCE OUT
+
+turns a coverage run of the module's tests with one context per test (taken with numba's JIT
+off, so kernel lines count as executed) into OUT: for each line of SOURCE, the tests whose run
+reached its statement, fastest first (JUNIT's times). mutmut then calls ``pre_mutation`` for
+each mutant; when the mutated line has tests there, they go to an argument file and the runner
+``PAFART_MUTATION_SELECTED_RUNNER`` (pytest ``@file``, ``-x``) runs only them. mutation.sh runs
+mutmut with ``--rerun-all``: a mutant those tests do not kill is run again against the whole
+list, so the selection can only make kills faster, never turn one into a survivor. Lines no
+test reached (import-time code, decorators) run the whole list.
+
+One kind of mutant is skipped, not run: ``cache=True`` → ``cache=False`` in a numba decorator.
+numba's on-disk cache changes when a kernel is compiled, not what it computes (equivalent by
+construction), and without it every test process compiles the module afresh: the slowest
+mutants of the run, to learn nothing.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import sys
+import xml.etree.ElementTree as ET
+from functools import cache
+from pathlib import Path
+
+
+def _statement_lines(source: str) -> dict[int, int]:
+    """Each line of ``source`` → the first line of the innermost statement holding it: the line
+    coverage records for that statement (a call spread over lines is recorded at its first)."""
+    first: dict[int, int] = {}
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.stmt):
+            body_start = min((child.lineno for field in ("body", "orelse", "finalbody",
+                                                         "handlers")
+                              for child in getattr(node, field, ()) or ()),
+                             default=node.end_lineno + 1)
+            for line in range(node.lineno, min(node.end_lineno, body_start - 1) + 1):
+                # ast.walk goes outer to inner, so the innermost statement is written last.
+                first[line] = node.lineno
+    return first
+
+
+def _durations(junit: Path) -> dict[str, float]:
+    times = {}
+    for case in ET.parse(junit).iter("testcase"):
+        path = case.get("classname", "").replace(".", "/")
+        times[f"{path}.py::{case.get('name')}"] = float(case.get("time", 0.0))
+    return times
+
+
+def build(coverage_file: Path, junit: Path, source: Path, out: Path) -> None:
+    from coverage import CoverageData
+
+    data = CoverageData(basename=str(coverage_file))
+    data.read()
+    measured = [f for f in data.measured_files() if f.endswith(str(source))]
+    if len(measured) != 1:
+        raise SystemExit(f"{coverage_file}: {source} measured {len(measured)} times")
+    times = _durations(junit)
+    by_line: dict[int, set[str]] = {}
+    for line, contexts in data.contexts_by_lineno(measured[0]).items():
+        tests = {c.rsplit("|", 1)[0] for c in contexts if c}
+        if tests:
+            by_line[line] = tests
+    lines = {}
+    for line, statement in _statement_lines(source.read_text()).items():
+        if statement in by_line:
+            lines[str(line)] = sorted(by_line[statement], key=lambda t: (times.get(t, 1e9), t))
+    out.write_text(json.dumps({"file": str(source), "lines": lines}))
+
+
+@cache
+def _table(path: str) -> dict:
+    return json.loads(Path(path).read_text())
+
+
+def _only_uncaches_numba(context) -> bool:
+    from mutmut import Context, mutate
+
+    probe = Context(mutation_id=context.mutation_id, filename=context.filename,
+                    config=context.config)
+    mutated, _ = mutate(probe)
+    line = context.current_line_index
+    before = context.source.split("\n")[line]
+    after = mutated.split("\n")[line]
+    return before.lstrip().startswith("@njit(") and before.replace(
+        "cache=True", "cache=False") == after
+
+
+def pre_mutation(context) -> None:
+    if _only_uncaches_numba(context):
+        context.skip = True
+        return
+    select = os.environ.get("PAFART_MUTATION_SELECT")
+    if not select or not Path(select).is_file():
+        return
+    table = _table(select)
+    if table["file"] != context.filename:
+        return
+    tests = table["lines"].get(str(context.current_line_index + 1))
+    if not tests:
+        return
+    Path(os.environ["PAFART_MUTATION_ARGS"]).write_text("\n".join(tests) + "\n")
+    context.config.test_command = os.environ["PAFART_MUTATION_SELECTED_RUNNER"]
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 6 or sys.argv[1] != "build":
+        raise SystemExit(__doc__)
+    build(*(Path(a) for a in sys.argv[2:]))
