@@ -15,7 +15,8 @@ taken exactly): on a stream where a match lands on rho to the last bit the two c
 differently, so ``no`` there is a tie of the test, not a different algorithm.
 
 ``--baseline REV`` also times pafart_tools/fart.py as it was at git revision REV, in the same
-run, on the same points (``base``), and checks it learnt the same weights (in ``=full``).
+run, on the same points, the two timed turn about (``base``), and checks it learnt the same
+weights (in ``=full``).
 """
 
 from __future__ import annotations
@@ -35,14 +36,18 @@ from pafart_tools.fart import PAFARTNA
 from pafart_tools.synthetic import wall_stream
 
 
-def _rate(fn, n: int, repeat: int = 1) -> tuple[float, object]:
-    """(n / the best of ``repeat`` timings of fn(), what its last call returned)."""
-    best = np.inf
+def _rates(fns, n: int, repeat: int = 1) -> list[tuple[float, object]]:
+    """(n / the best of ``repeat`` timings, what its last call returned) for each of fns,
+    timed turn about: this machine's speed drifts by tens of per cent within a minute, so
+    one after the other they would compare moments, not code."""
+    best = [np.inf] * len(fns)
+    results: list[object] = [None] * len(fns)
     for _ in range(repeat):
-        start = time.perf_counter()
-        result = fn()
-        best = min(best, time.perf_counter() - start)
-    return n / best, result
+        for k, fn in enumerate(fns):
+            start = time.perf_counter()
+            results[k] = fn()
+            best[k] = min(best[k], time.perf_counter() - start)
+    return [(n / b, r) for b, r in zip(best, results, strict=True)]
 
 
 def _artlib(x: np.ndarray, rho: float, alpha: float) -> tuple[float, np.ndarray] | None:
@@ -106,17 +111,21 @@ def main() -> None:
                 net.learn_many(x)
                 return net
 
-            fast, net = _rate(lambda learn=learn: learn(PAFARTNA), n, args.repeat)
+            timed = _rates([lambda learn=learn, cls=cls: learn(cls)
+                            for cls in ((PAFARTNA, Base) if Base else (PAFARTNA,))],
+                           n, args.repeat)
+            fast, net = timed[0]
             same = True
             base_cols = ""
             if Base:
-                base, base_net = _rate(lambda learn=learn: learn(Base), n, args.repeat)
+                base, base_net = timed[1]
                 same = np.array_equal(base_net.weights, net.weights)
                 base_cols = f"{base:10.0f} {fast / base:8.2f} "
 
             prefix = x[: args.full_limit]
             ref = PAFARTNA(rho=rho, alpha=args.alpha, index=False)
-            full, _ = _rate(lambda ref=ref, prefix=prefix: ref.learn_many(prefix), len(prefix))
+            [(full, _)] = _rates([lambda ref=ref, prefix=prefix: ref.learn_many(prefix)],
+                                 len(prefix))
             same = same and np.array_equal(ref.weights, learn(PAFARTNA, x=prefix).weights)
 
             art = _artlib(x[: args.artlib_limit], rho, args.alpha)

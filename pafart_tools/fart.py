@@ -267,9 +267,10 @@ def _learn_block(x, w, wnorm, n, rho, alpha, gx, gy, bucket, pool, span, meta, m
                 w[best, k] = v
                 s += v
             wnorm[best] = s
-            if moved and changed.shape[0]:
-                changed[best] = True
-            _shrink(best, w, wnorm, m, rho, gx, gy, bucket, pool, span)
+            if moved:  # else |w| and so the reach box are what they were: nothing to leave
+                if changed.shape[0]:
+                    changed[best] = True
+                _shrink(best, w, wnorm, m, rho, gx, gy, bucket, pool, span)
         labels[i] = best
         i += 1
     meta[2] += examined
