@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from unittest import mock
 
 import numpy as np
 import pytest
 from conftest import GOAL, SCENARIOS
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from test_geometry import brute_force_range
 
 from pafart_tools.sim import load_scenario, simulate
-from pafart_tools.sim.simulator import SimSummary
+from pafart_tools.sim.simulator import SimSummary, _Simulation
 from pafart_tools.types import Event, Step, WorldUpdate
 
 
@@ -195,3 +198,61 @@ def test_with_a_perfect_map_no_real_stuck_occurs(monkeypatch) -> None:
     for _ in simulate(sc, summary=summary, brain=brain):
         pass
     assert all(t["success"] and t["stuck_count"] == 0 for t in summary.trials), summary.trials
+
+
+def _records(sc, seed: int) -> list[tuple]:
+    """The records as plain values: every number of every step, event and world update."""
+    out = []
+    for item in simulate(sc, seed):
+        if isinstance(item, Step):
+            out.append(("step", item.stamp_ns, tuple(item.truth), tuple(item.odom),
+                        item.laser.ranges_m.tobytes(), item.ir.ranges_m.tobytes()))
+        elif isinstance(item, Event):
+            out.append(("event", item.stamp_ns, item.kind, repr(item.data)))
+        else:
+            out.append(("world", item.stamp_ns, sorted(item.added.items()),
+                        sorted(item.removed)))
+    return out
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), dt=st.sampled_from([0.05, 0.1, 0.25]),
+       speed=st.floats(0.1, 1.0), trans=st.sampled_from([0.0, 0.002, 0.05]),
+       rot=st.sampled_from([0.0, 0.05, 3.0]), change_at=st.floats(0.0, 30.0),
+       limit=st.floats(5.0, 60.0), wall=st.floats(1.2, 3.5))
+def test_straight_runs_in_one_go_equal_tick_by_tick(tmp_path_factory, seed, dt, speed, trans,
+                                                    rot, change_at, limit, wall) -> None:
+    """_drive_to's straight stretches between changes and deadlines are integrated in one
+    kernel call with the odometry draws made at once: the log must be the same, to the bit,
+    as driving them one tick at a time (blocks by a box, a box removed and added mid-run,
+    deadlines mid-stretch, noisy and exact odometry)."""
+    text = f"""format = 1
+name = "straight"
+[world]
+bounds = [0.0, 0.0, 5.0, 5.0]
+[[world.obstacles]]
+id = "wall"
+rect = [{wall}, 0.2, {wall + 0.3}, 4.8]
+[robot]
+max_speed = {speed}
+dt = {dt}
+[robot.odometry]
+trans_noise = {trans}
+rot_noise = {rot}
+[[trials]]
+start = [0.5, 0.5, 0.0]
+time_limit = {limit}
+waypoints = [[4.5, 0.5], [4.5, 4.5], [0.5, 4.5], [0.5, 1.0]]
+[[trials.changes]]
+at = {change_at}
+remove = ["wall"]
+[[trials.changes]]
+at = {change_at + 4.0}
+add = [{{ id = "late", rect = [2.0, 4.0, 2.4, 4.9] }}]
+"""
+    path = tmp_path_factory.mktemp("straight") / "s.toml"
+    path.write_text(text)
+    sc = load_scenario(path)
+    batched = _records(sc, seed)
+    with mock.patch.object(_Simulation, "_quiet_ticks", lambda self, deadline: 0):
+        assert _records(sc, seed) == batched

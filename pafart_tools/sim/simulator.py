@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from ..geometry import cast_rays, disc_clearance
 from ..planning.navigator import Controller, Navigator
@@ -66,6 +67,59 @@ def _exit_distance(x: float, y: float, heading: float, box) -> float:
 
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+_wrap_compiled = njit(cache=True)(_wrap)  # numba's float % is Python's (sign of the divisor)
+
+
+@njit(cache=True)
+def _straight_lengths(remaining: float, allowed: float, step_len: float,
+                      ticks: int) -> tuple[np.ndarray, bool]:
+    """The lengths of up to ``ticks`` straight steps as ``_drive_to`` takes them one by one
+    (``_straight``: stop short of what is allowed), ending at the waypoint or at a block."""
+    lengths = np.empty(ticks)
+    for i in range(ticks):
+        s = min(step_len, remaining)
+        blocked = s > allowed
+        if blocked:
+            s = 0.0 if allowed < 0.0 else allowed  # max(allowed, 0.0) as _straight takes it
+        lengths[i] = s
+        allowed = allowed - s
+        remaining -= s
+        if blocked:
+            return lengths[:i + 1], True
+        if not remaining > _EPS:
+            return lengths[:i + 1], False
+    return lengths, False
+
+
+@njit(cache=True)
+def _integrate(pose: np.ndarray, lengths: np.ndarray, trans_noise: float, rot_noise: float,
+               normals: np.ndarray) -> np.ndarray:
+    """Poses (x, y, theta, ox, oy, otheta, travelled) after each straight step of ``lengths``,
+    as ``_move`` makes them step by step; ``normals`` are the standard normal draws its calls
+    of ``Generator.normal(0, scale)`` (which returns 0 + scale·z) would make, in their order."""
+    x, y, theta, ox, oy, otheta, travelled = pose
+    out = np.empty((len(lengths), 7))
+    c, s_ = math.cos(theta), math.sin(theta)
+    j = 0
+    for i in range(len(lengths)):
+        s = lengths[i]
+        if s > 0:
+            x += s * c
+            y += s * s_
+            travelled += s
+            ds = s
+            if trans_noise > 0:
+                ds += 0.0 + trans_noise * math.sqrt(s) * normals[j]
+                j += 1
+            if rot_noise > 0:
+                otheta = _wrap_compiled(otheta + (0.0 + rot_noise * math.sqrt(s) * normals[j]))
+                j += 1
+            ox += ds * math.cos(otheta)
+            oy += ds * math.sin(otheta)
+        out[i] = (x, y, theta, ox, oy, otheta, travelled)
+    return out
 
 
 def simulate(
@@ -292,6 +346,13 @@ class _Simulation:
         allowed = self._allowed(robot)
         step_len = spec.max_speed * spec.dt
         while remaining > _EPS:
+            quiet = self._quiet_ticks(deadline)
+            if quiet > 1 and not self._world_changed:
+                remaining, allowed, blocked = self._straight_run(robot, remaining, allowed,
+                                                                 step_len, quiet)
+                if blocked:
+                    return "stuck"
+                continue
             s, allowed, blocked = self._straight(robot, min(step_len, remaining), allowed)
             remaining -= s
             if not self._tick(robot, deadline):
@@ -367,6 +428,42 @@ class _Simulation:
                 # Odometry noise fell short of the edge: drive on until the robot believes it
                 # has left (else the aim would be recorded as staying in its own cell).
                 overshoot = 1e-3
+
+    def _quiet_ticks(self, deadline: int) -> int:
+        """How many ticks from now end before the deadline and before the next change."""
+        limit = min(deadline, self._due[0][0]) if self._due else deadline
+        return max((limit - 1 - self.stamp_ns) // self.step_ns, 0)
+
+    def _straight_run(self, robot: _Robot, remaining: float, allowed: float, step_len: float,
+                      ticks: int) -> tuple[float, float, bool]:
+        """Up to ``ticks`` straight steps of ``_drive_to`` in two kernels: the same poses,
+        draws and samples as a ``_straight`` and a ``_tick`` each, since no change falls due
+        and no deadline passes in them. The step lengths do not depend on the odometry, so
+        the draws are counted before they are made (one call: a Python call of
+        ``Generator.normal`` per step and sensor was most of the simulation's time)."""
+        spec = self.sc.robot
+        lengths, blocked = _straight_lengths(remaining, allowed, step_len, ticks)
+        moves = int(np.count_nonzero(lengths > 0))
+        normals = self.odom_rng.standard_normal(
+            moves * ((spec.trans_noise > 0) + (spec.rot_noise > 0)))
+        start = np.array([robot.x, robot.y, robot.theta, robot.ox, robot.oy, robot.otheta,
+                          robot.travelled])
+        poses = _integrate(start, lengths, spec.trans_noise, spec.rot_noise, normals)
+        robot.x, robot.y, robot.theta, robot.ox, robot.oy, robot.otheta, robot.travelled = (
+            poses[-1].tolist())
+        for length in lengths.tolist():
+            remaining -= length
+            allowed = allowed - length
+        stamps = self.stamp_ns + self.step_ns * np.arange(1, len(lengths) + 1)
+        self.stamp_ns = int(stamps[-1])
+        rows = np.column_stack([stamps, poses[:, :6]]).tolist()
+        while rows:
+            room = _BATCH - len(self._pending)
+            self._pending.extend(rows[:room])
+            del rows[:room]
+            if len(self._pending) >= _BATCH:
+                self._flush()
+        return remaining, allowed, blocked
 
     def _straight(self, robot: _Robot, s: float, allowed: float) -> tuple[float, float, bool]:
         """Drive straight ``s`` m, less if the robot would come closer than its stop distance
