@@ -215,17 +215,23 @@ def _records(sc, seed: int) -> list[tuple]:
     return out
 
 
-@settings(max_examples=25, deadline=None)
+_POINT = st.tuples(st.floats(0.4, 4.6), st.floats(0.4, 4.6))
+
+
+@settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), dt=st.sampled_from([0.05, 0.1, 0.25]),
-       speed=st.floats(0.1, 1.0), trans=st.sampled_from([0.0, 0.002, 0.05]),
-       rot=st.sampled_from([0.0, 0.05, 3.0]), change_at=st.floats(0.0, 30.0),
-       limit=st.floats(5.0, 60.0), wall=st.floats(1.2, 3.5))
-def test_straight_runs_in_one_go_equal_tick_by_tick(tmp_path_factory, seed, dt, speed, trans,
-                                                    rot, change_at, limit, wall) -> None:
-    """_drive_to's straight stretches between changes and deadlines are integrated in one
-    kernel call with the odometry draws made at once: the log must be the same, to the bit,
-    as driving them one tick at a time (blocks by a box, a box removed and added mid-run,
-    deadlines mid-stretch, noisy and exact odometry)."""
+       speed=st.floats(0.1, 1.0), turn_rate=st.floats(5.0, 400.0),
+       trans=st.sampled_from([0.0, 0.002, 0.05]), rot=st.sampled_from([0.0, 0.05, 3.0]),
+       change_at=st.floats(0.0, 30.0), limit=st.floats(5.0, 60.0), wall=st.floats(1.2, 3.5),
+       heading=st.floats(-180.0, 180.0), waypoints=st.lists(_POINT, min_size=1, max_size=5))
+def test_quiet_stretches_in_one_go_equal_tick_by_tick(tmp_path_factory, seed, dt, speed,
+                                                      turn_rate, trans, rot, change_at, limit,
+                                                      wall, heading, waypoints) -> None:
+    """_drive_to's straight stretches and turns between changes and deadlines are integrated
+    in one kernel call each, the odometry draws made at once: the log must be the same, to
+    the bit, as driving them one tick at a time (blocks by a box, a box removed and added
+    mid-run, deadlines mid-stretch, noisy and exact odometry, turns of any angle)."""
+    route = ", ".join(f"[{x}, {y}]" for x, y in waypoints)
     text = f"""format = 1
 name = "straight"
 [world]
@@ -235,14 +241,15 @@ id = "wall"
 rect = [{wall}, 0.2, {wall + 0.3}, 4.8]
 [robot]
 max_speed = {speed}
+max_turn_rate = {turn_rate}
 dt = {dt}
 [robot.odometry]
 trans_noise = {trans}
 rot_noise = {rot}
 [[trials]]
-start = [0.5, 0.5, 0.0]
+start = [0.5, 0.5, {heading}]
 time_limit = {limit}
-waypoints = [[4.5, 0.5], [4.5, 4.5], [0.5, 4.5], [0.5, 1.0]]
+waypoints = [{route}]
 [[trials.changes]]
 at = {change_at}
 remove = ["wall"]

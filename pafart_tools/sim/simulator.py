@@ -30,6 +30,9 @@ __all__ = ["SimSummary", "simulate", "simulate_batches"]
 
 _BATCH = 512
 _EPS = 1e-9
+# Ticks from which a turn or straight stretch is integrated in one kernel call: shorter ones
+# cost more in array set-up than their ticks one by one (bench/bench_record.py).
+_RUN_TICKS = 4
 
 
 @dataclass
@@ -91,6 +94,25 @@ def _straight_lengths(remaining: float, allowed: float, step_len: float,
         if not remaining > _EPS:
             return lengths[:i + 1], False
     return lengths, False
+
+
+@njit(cache=True)
+def _turn_headings(theta: float, otheta: float, turn: float, max_turn: float, snap_to: float,
+                   snap: bool, ticks: int) -> tuple[np.ndarray, float]:
+    """(true, odometry) headings after each of up to ``ticks`` steps of ``_turn``, and the
+    turn left when they end."""
+    out = np.empty((ticks, 2))
+    for i in range(ticks):
+        if not abs(turn) > _EPS:
+            return out[:i], turn
+        delta = math.copysign(min(abs(turn), max_turn), turn)
+        theta = _wrap_compiled(theta + delta)
+        otheta = _wrap_compiled(otheta + delta)
+        turn -= delta
+        if snap and abs(turn) <= _EPS:
+            theta = snap_to
+        out[i, 0], out[i, 1] = theta, otheta
+    return out, turn
 
 
 @njit(cache=True)
@@ -321,6 +343,17 @@ class _Simulation:
         exactly, against the rounding of the increments."""
         max_turn = self.sc.robot.max_turn_rate * self.sc.robot.dt
         while abs(turn) > _EPS:
+            quiet = self._quiet_ticks(deadline)
+            if min(quiet, abs(turn) / max_turn) >= _RUN_TICKS and not learn:
+                headings, turn = _turn_headings(robot.theta, robot.otheta, turn, max_turn,
+                                                0.0 if snap_to is None else snap_to,
+                                                snap_to is not None, quiet)
+                robot.theta, robot.otheta = headings[-1].tolist()
+                poses = np.empty((len(headings), 6))
+                poses[:] = (robot.x, robot.y, 0.0, robot.ox, robot.oy, 0.0)
+                poses[:, 2], poses[:, 5] = headings[:, 0], headings[:, 1]
+                self._sample_run(poses)
+                continue
             delta = math.copysign(min(abs(turn), max_turn), turn)
             robot.theta = _wrap(robot.theta + delta)
             robot.otheta = _wrap(robot.otheta + delta)
@@ -347,7 +380,7 @@ class _Simulation:
         step_len = spec.max_speed * spec.dt
         while remaining > _EPS:
             quiet = self._quiet_ticks(deadline)
-            if quiet > 1 and not self._world_changed:
+            if min(quiet, remaining / step_len) >= _RUN_TICKS and not self._world_changed:
                 remaining, allowed, blocked = self._straight_run(robot, remaining, allowed,
                                                                  step_len, quiet)
                 if blocked:
@@ -454,16 +487,21 @@ class _Simulation:
         for length in lengths.tolist():
             remaining -= length
             allowed = allowed - length
-        stamps = self.stamp_ns + self.step_ns * np.arange(1, len(lengths) + 1)
+        self._sample_run(poses[:, :6])
+        return remaining, allowed, blocked
+
+    def _sample_run(self, poses: np.ndarray) -> None:
+        """``_tick``'s clock and ``_sample`` for each of ``poses`` (x, y, theta, ox, oy,
+        otheta), ticks in which no change falls due: the same samples and flushes."""
+        stamps = self.stamp_ns + self.step_ns * np.arange(1, len(poses) + 1)
         self.stamp_ns = int(stamps[-1])
-        rows = np.column_stack([stamps, poses[:, :6]]).tolist()
+        rows = np.column_stack([stamps, poses]).tolist()
         while rows:
             room = _BATCH - len(self._pending)
             self._pending.extend(rows[:room])
             del rows[:room]
             if len(self._pending) >= _BATCH:
                 self._flush()
-        return remaining, allowed, blocked
 
     def _straight(self, robot: _Robot, s: float, allowed: float) -> tuple[float, float, bool]:
         """Drive straight ``s`` m, less if the robot would come closer than its stop distance
