@@ -97,13 +97,15 @@ export PYTHONDONTWRITEBYTECODE=1
 find "$tree" -name __pycache__ -type d -prune -exec rm -rf {} +
 for module in "${modules[@]}"; do
     # Which tests reach each line (bench/mutmut_config.py): one coverage run of the module's
-    # tests with numba's JIT off, made once per copy.
+    # tests with numba's JIT off, made once per copy (as Python, the hash kernels' wrapping
+    # integer products warn).
     select=$tree/.mutation-select.$module.json
     if [[ ! -f $select ]]; then
         echo "== which of ${tests[$module]} reach each line of ${source[$module]} (JIT off)"
         # shellcheck disable=SC2086
         NUMBA_DISABLE_JIT=1 COVERAGE_FILE=$tree/.coverage.$module "$venv/bin/python" -m pytest \
-            -o addopts= -q -p no:cacheprovider --cov=pafart_tools --cov-context=test \
+            -o addopts= -q -p no:cacheprovider -p mutmut_config --cov=pafart_tools --cov-context=test \
+            -W 'ignore:overflow encountered:RuntimeWarning' \
             --cov-report= --junitxml="$tree/.junit.$module.xml" ${tests[$module]} >/dev/null \
             || echo "(some tests fail with the JIT off; the lines they reached still count)"
         "$venv/bin/python" mutmut_config.py build "$tree/.coverage.$module" \

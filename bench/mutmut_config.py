@@ -24,9 +24,11 @@ from __future__ import annotations
 
 import ast
 import json
+import math
 import os
 import sys
 import xml.etree.ElementTree as ET
+from fractions import Fraction
 from functools import cache
 from pathlib import Path
 
@@ -74,6 +76,22 @@ def build(coverage_file: Path, junit: Path, source: Path, out: Path) -> None:
         if statement in by_line:
             lines[str(line)] = sorted(by_line[statement], key=lambda t: (times.get(t, 1e9), t))
     out.write_text(json.dumps({"file": str(source), "lines": lines}))
+
+
+def _exact_fma(x: float, y: float, z: float) -> float:
+    if not all(map(math.isfinite, (x, y, z))):
+        return x * y + z
+    return float(Fraction(x) * Fraction(y) + Fraction(z))  # rounded once, as LLVM's fma
+
+
+def pytest_configure(config) -> None:
+    """In the coverage run (``-p mutmut_config``, JIT off), a numba intrinsic cannot run as
+    Python: geometry's fused multiply-add gets an exact twin, so the tests that simulate a
+    robot (its clearance uses it) run through and count."""
+    if os.environ.get("NUMBA_DISABLE_JIT") == "1":
+        from pafart_tools import geometry
+
+        geometry._fma = _exact_fma
 
 
 @cache
