@@ -101,7 +101,10 @@ class MapLearner:
         self.net = PAFARTNA(dim=2, rho=self.vigilance, alpha=self.params.alpha)
         self.far_ids: list[int] = []
         self._next_id = 0
-        self._rects: np.ndarray | None = None
+        # The FARs' world boxes in category order, rows 0..N−1 of a buffer kept in step with
+        # the network: learning and the CD operations rewrite only the rows they change, so a
+        # scan costs what it changes, not the size of the map.
+        self._boxes = np.empty((64, 4))
 
     @property
     def vigilance(self) -> float:
@@ -115,12 +118,19 @@ class MapLearner:
         return self.net.n_categories
 
     def rects(self) -> np.ndarray:
-        """(N, 4) world boxes of the FARs, in category order."""
-        if self._rects is None:
-            net, s = self.net, self.scaling
-            self._rects = _world_boxes(net.weights, net.n_categories, s.origin[0],
-                                       s.origin[1], s.scale)
-        return self._rects
+        """(N, 4) world boxes of the FARs, in category order: a copy, which later learning
+        leaves as it is."""
+        return self._boxes[: self.net.n_categories].copy()
+
+    def _set_boxes(self, rows: np.ndarray) -> None:
+        """Recompute the world boxes of categories ``rows`` (growing the buffer for new ones)."""
+        n = self.net.n_categories
+        if n > len(self._boxes):
+            grown = np.empty((max(n, 2 * len(self._boxes)), 4))
+            grown[: len(self._boxes)] = self._boxes
+            self._boxes = grown
+        s = self.scaling
+        _world_boxes_at(self.net.weights, rows, s.origin[0], s.origin[1], s.scale, self._boxes)
 
     @property
     def model_bytes(self) -> int:
@@ -162,106 +172,71 @@ class MapLearner:
         changed = np.zeros(n_before + len(unit_points), dtype=bool)
         net.learn_many(unit_points, check=False, changed=changed)
         self.points_learned += len(unit_points)
-        s = self.scaling
-        kept = self._rects if self._rects is not None else _NO_BOXES
-        touched, rects = _learned_boxes(kept, net.weights, changed, n_before, net.n_categories,
-                                        s.origin[0], s.origin[1], s.scale)
-        self._rects = rects
+        touched = np.flatnonzero(changed[:n_before])
+        self._set_boxes(np.concatenate([touched, np.arange(n_before, net.n_categories)]))
+        boxes = self._boxes
         events = []
-        for rect in rects[n_before:].tolist():
+        for rect in boxes[n_before:net.n_categories].tolist():
             events.append(MapEvent("created", self._next_id, tuple(rect)))
             self.far_ids.append(self._next_id)
             self._next_id += 1
         if len(touched):
             ids = self.far_ids
             events += [MapEvent("grown", ids[j], tuple(rect))
-                       for j, rect in zip(touched.tolist(), rects[touched].tolist(), strict=True)]
+                       for j, rect in zip(touched.tolist(), boxes[touched].tolist(), strict=True)]
         return events
 
     def _perceive_removals(self, step: Step, laser: Pose2D) -> list[MapEvent]:
-        if self.net.n_categories == 0:
+        n = self.net.n_categories
+        if n == 0:
             return []
-        rects = self.rects()
-        decisions = removal_decisions(rects, step.laser, laser, self._perception)
+        decisions = removal_decisions(self._boxes[:n], step.laser, laser, self._perception)
+        before = {d.index: tuple(self._boxes[d.index].tolist()) for d in decisions}
         events: list[MapEvent] = []
         # Highest index first, so that eq. (6) only ever moves categories already decided.
         for d in sorted(decisions, key=lambda d: -d.index):
             far_id = self.far_ids[d.index]
+            box = before[d.index]
             if d.action == PRUNE:
                 self._prune(d.index)
-                box = tuple(rects[d.index])
                 events.append(MapEvent("pruned", far_id, box, (box,)))
                 continue
             lo, hi = self.scaling.rect_to_unit(d.keep)
             self.net.direct_update(d.index, lo, hi)
+            self._set_boxes(np.array([d.index]))
             remains = [d.keep] if d.new is None else [d.keep, d.new]
             events.append(MapEvent("shrunk", far_id, tuple(d.keep),
-                                   tuple(box_minus(tuple(rects[d.index]), remains))))
+                                   tuple(box_minus(box, remains))))
             if d.action == SPLIT:
                 lo, hi = self.scaling.rect_to_unit(d.new)
-                self.net.direct_create(lo, hi)
+                self._set_boxes(np.array([self.net.direct_create(lo, hi)]))
                 self.far_ids.append(self._next_id)
                 events.append(MapEvent("split", self._next_id, tuple(d.new)))
                 self._next_id += 1
-        if decisions:
-            self._rects = None
         return events
 
     def _prune(self, j: int) -> None:
-        self._rects = None
+        last = self.net.n_categories - 1
         self.net.prune(j, preserve_order=self.params.preserve_order)
-        if self.params.preserve_order:
+        if self.params.preserve_order:  # eq. (8): the categories after j move down one
+            self._boxes[j:last] = self._boxes[j + 1:last + 1]
             del self.far_ids[j]
-        else:
+        else:  # eq. (6): the last category takes j's place
+            self._boxes[j] = self._boxes[last]
             self.far_ids[j] = self.far_ids[-1]
             self.far_ids.pop()
 
 
-_NO_BOXES = np.empty((0, 4))
-
-
 @njit(cache=True)
-def _world_boxes(w, n, ox, oy, scale):
-    """World boxes (x0, y0, x1, y1) of the first n complement-coded 2-D categories.
-
-    The same numbers as ``Scaling.rects_to_world(PAFARTNA.rectangles())``: v = max(1 − v^c, u).
-    """
-    out = np.empty((n, 4))
-    for j in range(n):
-        _world_box(w, j, ox, oy, scale, out)
-    return out
-
-
-@njit(cache=True, inline="always")
-def _world_box(w, j, ox, oy, scale, out):
-    u0, u1 = w[j, 0], w[j, 1]
-    v0, v1 = max(1.0 - w[j, 2], u0), max(1.0 - w[j, 3], u1)
-    out[j, 0], out[j, 1] = u0 / scale + ox, u1 / scale + oy
-    out[j, 2], out[j, 3] = v0 / scale + ox, v1 / scale + oy
-
-
-@njit(cache=True)
-def _learned_boxes(kept, w, changed, n_before, n, ox, oy, scale):
-    """After learning: the categories it changed (of the n_before there were) and the world
-    boxes of all n, those of the unchanged copied from ``kept`` when it holds them (a new
-    array, so that a map handed out before stays as it was). One call, where a dozen array
-    operations had cost more than learning the scan."""
-    count = 0
-    for j in range(n_before):
-        count += changed[j]
-    touched = np.empty(count, dtype=np.int64)
-    out = np.empty((n, 4))
-    have = kept.shape[0] == n_before
-    t = 0
-    for j in range(n):
-        if j < n_before and changed[j]:
-            touched[t] = j
-            t += 1
-        if have and j < n_before and not changed[j]:
-            out[j] = kept[j]
-        else:
-            _world_box(w, j, ox, oy, scale, out)
-    return touched, out
+def _world_boxes_at(w, rows, ox, oy, scale, out):
+    """World boxes (x0, y0, x1, y1) of the complement-coded 2-D categories ``rows``, into the
+    same rows of ``out``: the numbers of ``Scaling.rects_to_world(PAFARTNA.rectangles())``,
+    v = max(1 − v^c, u)."""
+    for j in rows:
+        u0, u1 = w[j, 0], w[j, 1]
+        v0, v1 = max(1.0 - w[j, 2], u0), max(1.0 - w[j, 3], u1)
+        out[j, 0], out[j, 1] = u0 / scale + ox, u1 / scale + oy
+        out[j, 2], out[j, 3] = v0 / scale + ox, v1 / scale + oy
 
 
 def pafartna(bounds, settings: Mapping[str, Any], laser_mount: Pose2D) -> MapLearner:

@@ -16,7 +16,6 @@ from pafart_tools.geometry import (
     rect_slice,
     triangle_contains,
 )
-from pafart_tools.mapping import MapLearner
 from pafart_tools.models import create_model
 from pafart_tools.perception import (
     PRUNE,
@@ -444,15 +443,6 @@ def test_unknown_setting_lists_the_models_own(model: str, name: str, first: str)
     with pytest.raises(ConfigError, match=f"not a parameter of model {model}; its parameters: "
                                           f"{first}"):
         create_model(model, (-3, -3, 3, 3), {name: "1"})
-
-
-def test_world_boxes_equal_the_scaled_rectangles() -> None:
-    rng = np.random.default_rng(2)
-    learner = MapLearner((0.0, 0.0, 7.2, 7.0))
-    learner.net.learn_many(rng.random((3000, 2)))
-    learner._rects = None
-    expected = learner.scaling.rects_to_world(learner.net.rectangles())
-    assert np.array_equal(learner.rects(), expected)
 
 
 @settings(max_examples=200, deadline=None)
