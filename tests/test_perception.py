@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -443,6 +444,16 @@ def test_unknown_setting_lists_the_models_own(model: str, name: str, first: str)
     with pytest.raises(ConfigError, match=f"not a parameter of model {model}; its parameters: "
                                           f"{first}"):
         create_model(model, (-3, -3, 3, 3), {name: "1"})
+
+
+def test_perception_parameters_cannot_change_under_a_learner() -> None:
+    """A learner reads its PerceptionParams at every scan: they are frozen (and hashable), so
+    no caller can change a running model's perception by assigning to the object it built."""
+    learner = create_model("pafartna", (-3, -3, 3, 3))
+    params = learner._perception
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        params.removal_margin = 1.0
+    assert hash(params) == hash(PerceptionParams(**dataclasses.asdict(params)))
 
 
 @settings(max_examples=200, deadline=None)
