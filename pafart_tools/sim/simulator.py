@@ -75,6 +75,12 @@ def _wrap(angle: float) -> float:
 _wrap_compiled = njit(cache=True)(_wrap)  # numba's float % is Python's (sign of the divisor)
 
 
+# The kernels below are ``_straight``, ``_turn`` and ``_move`` for many ticks at once, the same
+# arithmetic in the same order (tests/test_sim.py holds a log recorded either way equal, bit for
+# bit). The per-tick methods stay Python: called for one tick (goal mode, short runs), a
+# kernel's call and arrays cost more than the arithmetic (goal-mode recordings ~1.3x slower).
+
+
 @njit(cache=True)
 def _straight_lengths(remaining: float, allowed: float, step_len: float,
                       ticks: int) -> tuple[np.ndarray, bool]:
