@@ -26,9 +26,6 @@ __all__ = [
     "points_near_boxes",
 ]
 
-WALLS = "__walls__"
-
-
 @njit(cache=True)
 def point_box_distances(points, boxes):
     """Distance from each point to the nearest box (inf with no boxes)."""
@@ -256,7 +253,8 @@ class GroundTruth:
         self.present: dict[str, tuple] = {}
         self.removed: dict[str, tuple] = {}
         self._boxes = np.empty((0, 4))
-        self._labels: dict[str, int] = {WALLS: 0}
+        # obstacle id -> its surface label; label 0 is the walls', outside the ids' namespace
+        self._labels: dict[str, int] = {}
         self._box_labels = np.zeros(0, dtype=np.int64)
         self._table = np.full(1 << 12, _EMPTY, dtype=np.int64)
         self._keys = np.empty(1 << 11, dtype=np.int64)
@@ -274,7 +272,7 @@ class GroundTruth:
                 keys = self._keys[: self._n_keys]
                 self._rebuild(keys[(keys >> 2 * _CELL_BITS) != self._labels[oid]])
                 self._near = _Nearness(self.bounds, self.tol, self.quantum)  # its points are gone
-            self._labels.setdefault(oid, len(self._labels))
+            self._labels.setdefault(oid, len(self._labels) + 1)
         self._boxes = np.array(list(self.present.values()), dtype=np.float64).reshape(-1, 4)
         self._box_labels = np.array([self._labels[o] for o in self.present], dtype=np.int64)
 
@@ -306,8 +304,9 @@ class GroundTruth:
         return _decode_keys(self._keys[: self._n_keys], self._wanted(which), self.quantum)
 
     def _wanted(self, which: str) -> np.ndarray:
-        names = [WALLS, *self.present] if which == "present" else list(self.removed)
-        wanted = np.zeros(len(self._labels), dtype=np.bool_)
+        wanted = np.zeros(len(self._labels) + 1, dtype=np.bool_)
+        wanted[0] = which == "present"  # the walls never go
+        names = self.present if which == "present" else self.removed
         wanted[[self._labels[n] for n in names]] = True
         return wanted
 

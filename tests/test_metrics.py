@@ -115,6 +115,27 @@ def test_ground_truth_files_points_by_surface_and_forgets_readded_ids() -> None:
     assert len(truth.surface_points("present")) == 0 == len(truth.surface_points("removed"))
 
 
+@pytest.mark.parametrize("oid", ["__walls__", "", "walls", "0"])
+def test_an_obstacle_of_any_id_is_not_the_walls(oid: str) -> None:
+    """The walls' surface label is no id a log can name: an obstacle called like it (the
+    label was once the id "__walls__") is filed, removed and forgotten as itself, and the
+    walls' points stay present."""
+    truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
+    truth.apply(WorldUpdate(0, {oid: (2.0, 1.5, 3.0, 3.5)}, ()))
+    scan = Scan(0, np.array([1.0, 1.0, np.inf]), -0.01, 0.01, 0.0, 4.0, "laser")
+    truth.observe(scan, Pose2D(1.0, 2.5, 0.0))
+    truth.observe(scan._replace(ranges_m=np.array([4.0, 4.0, np.inf])),
+                  Pose2D(1.0, 4.0, 0.0))  # the east wall, 4 m away
+    assert len(truth.surface_points("present")) == 4
+    truth.apply(WorldUpdate(1, {}, (oid,)))
+    removed, present = truth.surface_points("removed"), truth.surface_points("present")
+    assert len(removed) == 2 and np.allclose(removed[:, 0], 2.0, atol=0.01)
+    assert len(present) == 2 and np.allclose(present[:, 0], 5.0, atol=0.01)
+    truth.apply(WorldUpdate(2, {oid: (2.0, 1.5, 3.0, 3.5)}, ()))  # again: a new object
+    assert len(truth.surface_points("removed")) == 0
+    assert len(truth.surface_points("present")) == 2
+
+
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 25))
 def test_nearness_kept_between_maps_equals_testing_every_point(seed: int, steps: int) -> None:
