@@ -76,7 +76,7 @@ class PerceptionParams:
     min_range: float = 0.0  # m: nearer returns are unreliable (dropped, and never free space)
     filter_isolated: bool = True  # reject returns with no neighbour on the same surface
     filter_median: bool = True  # median of three beams on a surface
-    filter_distance: float = 0.10  # m: neighbours closer than this are on one surface
+    filter_distance: float = 0.10  # m: neighbours no farther apart than this are on one surface
     removal_margin: float = 0.05  # m added to Γ's radius
     min_cut: float = 0.01  # m: the thinnest P0 analysed and the thinnest remainder kept
     sector_deg: float = 30.0  # widest triangle A

@@ -446,6 +446,19 @@ def test_unknown_setting_lists_the_models_own(model: str, name: str, first: str)
         create_model(model, (-3, -3, 3, 3), {name: "1"})
 
 
+def test_a_neighbour_exactly_filter_distance_away_is_on_the_same_surface() -> None:
+    """The isolated-return filter's bound is inclusive: two returns exactly
+    ``filter_distance`` apart (the distance as the filter computes it) both stay."""
+    scan = Scan(0, np.array([1.0, 1.5, np.inf, np.inf]), 0.0, 0.01, 0.0, 4.0, "laser")
+    plain = PerceptionParams(filter_isolated=False, filter_median=False)
+    a, b = scan_points(scan, ORIGIN, plain)
+    apart = float(np.hypot(b[0] - a[0], b[1] - a[1]))
+    at = dataclasses.replace(plain, filter_isolated=True, filter_distance=apart)
+    assert len(scan_points(scan, ORIGIN, at)) == 2
+    closer = dataclasses.replace(at, filter_distance=np.nextafter(apart, 0.0))
+    assert len(scan_points(scan, ORIGIN, closer)) == 0
+
+
 def test_perception_parameters_cannot_change_under_a_learner() -> None:
     """A learner reads its PerceptionParams at every scan: they are frozen (and hashable), so
     no caller can change a running model's perception by assigning to the object it built."""
