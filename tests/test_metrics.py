@@ -50,6 +50,14 @@ def test_points_near_boxes_at_the_edges_of_its_input() -> None:
     assert points_near_boxes(near, box[:0], 0.05).tolist() == [False]
 
 
+def test_a_point_exactly_tol_from_a_box_is_near_it() -> None:
+    """Within tol is inclusive, as the metrics define it: a point exactly tol away (an exact
+    distance here) is near."""
+    box = np.array([[0.0, 0.0, 1.0, 1.0]])
+    points = np.array([[1.5, 0.5], [0.5, -0.5], [1.5, 1.5], [np.nextafter(1.5, 2.0), 0.5]])
+    assert points_near_boxes(points, box, 0.5).tolist() == [True, True, False, False]
+
+
 def test_point_box_distances_is_the_nearest_box_on_grid_coordinates() -> None:
     """On a 0.5 m lattice many distances are exact (0, 0.5, 1.0, ...): the nearest box still
     wins over one found first at any such distance (an early exit must be at 0 only)."""

@@ -446,6 +446,16 @@ def test_unknown_setting_lists_the_models_own(model: str, name: str, first: str)
         create_model(model, (-3, -3, 3, 3), {name: "1"})
 
 
+def test_sectors_of_the_smallest_and_degenerate_scans() -> None:
+    """Two beams make one sector (a 2-beam laser still perceives removals); one beam, or beams
+    all at one angle (no aperture), none; any increment, however wide, is split the same way."""
+    assert sector_beams(2, 0.01, 10.0) == [(0, 1)]
+    assert sector_beams(1, 0.01, 10.0) == []
+    assert sector_beams(5, 0.0, 10.0) == []
+    assert sector_beams(3, 1.0, 90.0) == [(0, 1), (1, 2)]
+    assert sector_beams(3, -1.0, 90.0) == [(0, 1), (1, 2)]
+
+
 def test_a_neighbour_exactly_filter_distance_away_is_on_the_same_surface() -> None:
     """The isolated-return filter's bound is inclusive: two returns exactly
     ``filter_distance`` apart (the distance as the filter computes it) both stay."""
