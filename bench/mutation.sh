@@ -121,9 +121,21 @@ for module in "${modules[@]}"; do
     # for one worker per core; a copy made before it had no xdist). mutmut exits non-zero
     # when mutants survive; the table below says how many.
     pytest="timeout -k 5 ${limit[$module]} $venv/bin/python -m pytest -o addopts= -x -q -p no:cacheprovider"
-    # The selected tests first (pre_mutation); --rerun-all: the whole list for what they miss.
+    # The selected tests first (pre_mutation): the fastest as Python, a failure there a kill
+    # (any other end, a timeout too, goes on), then all of them compiled; --rerun-all: the
+    # whole list for what they miss.
+    cat > "$work/selected.sh" <<EOF
+if [[ -s $tree/.mutant-python-tests ]]; then
+    NUMBA_DISABLE_JIT=1 timeout -k 5 60 $venv/bin/python -m pytest -o addopts= -x -q \\
+        -p no:cacheprovider -p mutmut_config -W 'ignore:overflow encountered:RuntimeWarning' \\
+        @$tree/.mutant-python-tests
+    [[ \$? == 1 ]] && exit 1
+fi
+$pytest @$tree/.mutant-tests || exit 1
+EOF
     PAFART_MUTATION_SELECT=$select PAFART_MUTATION_ARGS=$tree/.mutant-tests \
-    PAFART_MUTATION_SELECTED_RUNNER="bash -c '$pytest @$tree/.mutant-tests || exit 1'" \
+    PAFART_MUTATION_PYTHON_ARGS=$tree/.mutant-python-tests \
+    PAFART_MUTATION_SELECTED_RUNNER="bash $work/selected.sh" \
     "$venv/bin/mutmut" run --paths-to-mutate "${source[$module]}" --tests-dir tests \
         --runner "bash -c '$pytest ${tests[$module]} || exit 1'" --rerun-all \
         --test-time-base 120 --no-progress || true

@@ -14,6 +14,14 @@ mutmut with ``--rerun-all``: a mutant those tests do not kill is run again again
 list, so the selection can only make kills faster, never turn one into a survivor. Lines no
 test reached (import-time code, decorators) run the whole list.
 
+Before those tests run as compiled code, the fastest of them (up to ``PYTHON_BUDGET`` seconds
+as measured) run once with numba's JIT off (``PAFART_MUTATION_PYTHON_ARGS``): a mutated module's
+kernels take ~10 s to compile on this VM, more than most kills need, and the kernels are Python
+whose meaning numba keeps. A failure there is a kill; only the tests that pass with the JIT off
+on the unmutated tree (the coverage run's report) are taken, so none fails for being Python
+(a test that compares a kernel with its compiled self cannot pass so). A mutant they do not
+kill goes on to the compiled runs as before.
+
 One kind of mutant is skipped, not run: ``cache=True`` → ``cache=False`` in a numba decorator.
 numba's on-disk cache changes when a kernel is compiled, not what it computes (equivalent by
 construction), and without it every test process compiles the module afresh: the slowest
@@ -49,12 +57,19 @@ def _statement_lines(source: str) -> dict[int, int]:
     return first
 
 
-def _durations(junit: Path) -> dict[str, float]:
-    times = {}
+PYTHON_BUDGET = 20.0  # s of the coverage run's (JIT off) test time per mutant's Python stage
+
+
+def _durations(junit: Path) -> tuple[dict[str, float], set[str]]:
+    """Each test's time, and the tests that failed or erred (with the JIT off)."""
+    times, failed = {}, set()
     for case in ET.parse(junit).iter("testcase"):
         path = case.get("classname", "").replace(".", "/")
-        times[f"{path}.py::{case.get('name')}"] = float(case.get("time", 0.0))
-    return times
+        test = f"{path}.py::{case.get('name')}"
+        times[test] = float(case.get("time", 0.0))
+        if case.find("failure") is not None or case.find("error") is not None:
+            failed.add(test)
+    return times, failed
 
 
 def build(coverage_file: Path, junit: Path, source: Path, out: Path) -> None:
@@ -65,7 +80,7 @@ def build(coverage_file: Path, junit: Path, source: Path, out: Path) -> None:
     measured = [f for f in data.measured_files() if f.endswith(str(source))]
     if len(measured) != 1:
         raise SystemExit(f"{coverage_file}: {source} measured {len(measured)} times")
-    times = _durations(junit)
+    times, failed = _durations(junit)
     by_line: dict[int, set[str]] = {}
     for line, contexts in data.contexts_by_lineno(measured[0]).items():
         tests = {c.rsplit("|", 1)[0] for c in contexts if c}
@@ -75,7 +90,8 @@ def build(coverage_file: Path, junit: Path, source: Path, out: Path) -> None:
     for line, statement in _statement_lines(source.read_text()).items():
         if statement in by_line:
             lines[str(line)] = sorted(by_line[statement], key=lambda t: (times.get(t, 1e9), t))
-    out.write_text(json.dumps({"file": str(source), "lines": lines}))
+    python = {test: t for test, t in times.items() if test not in failed}
+    out.write_text(json.dumps({"file": str(source), "lines": lines, "python": python}))
 
 
 def _exact_fma(x: float, y: float, z: float) -> float:
@@ -112,6 +128,20 @@ def _only_uncaches_numba(context) -> bool:
         "cache=True", "cache=False") == after
 
 
+def _python_stage(tests: list[str], python: dict[str, float]) -> list[str]:
+    """The fastest of ``tests`` (already fastest first) that pass with the JIT off, up to
+    PYTHON_BUDGET seconds of their measured time."""
+    chosen, spent = [], 0.0
+    for test in tests:
+        if test not in python:
+            continue
+        spent += python[test]
+        if spent > PYTHON_BUDGET:
+            break
+        chosen.append(test)
+    return chosen
+
+
 def pre_mutation(context) -> None:
     if _only_uncaches_numba(context):
         context.skip = True
@@ -126,6 +156,8 @@ def pre_mutation(context) -> None:
     if not tests:
         return
     Path(os.environ["PAFART_MUTATION_ARGS"]).write_text("\n".join(tests) + "\n")
+    Path(os.environ["PAFART_MUTATION_PYTHON_ARGS"]).write_text(
+        "".join(f"{test}\n" for test in _python_stage(tests, table.get("python", {}))))
     context.config.test_command = os.environ["PAFART_MUTATION_SELECTED_RUNNER"]
 
 

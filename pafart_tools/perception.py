@@ -201,8 +201,9 @@ def sector_beams(n_beams: int, angle_increment: float, sector_deg: float) -> lis
     (either beam order: the ranges are of beam indices)."""
     if n_beams < 2 or angle_increment == 0:
         return []
-    aperture = abs(angle_increment) * (n_beams - 1)
-    count = max(1, math.ceil(aperture / math.radians(sector_deg) - 1e-9))
+    sectors = abs(angle_increment) * (n_beams - 1) / math.radians(sector_deg)
+    whole = round(sectors)  # an aperture of k sectors up to rounding is k sectors, not k + 1
+    count = max(1, whole if math.isclose(sectors, whole) else math.ceil(sectors))
     edges = np.linspace(0, n_beams - 1, count + 1).round().astype(int)
     return [(int(a), int(b)) for a, b in itertools.pairwise(edges) if b > a]
 

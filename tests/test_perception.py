@@ -456,6 +456,16 @@ def test_sectors_of_the_smallest_and_degenerate_scans() -> None:
     assert sector_beams(3, -1.0, 90.0) == [(0, 1), (1, 2)]
 
 
+@given(st.integers(1, 12), st.integers(1, 60), st.floats(1.0, 90.0))
+def test_an_aperture_of_k_sectors_makes_k_sectors(k: int, per_sector: int, deg: float) -> None:
+    """A scan spanning k sectors exactly (up to the rounding of its increment) is cut into k
+    ranges, not k + 1 with a sliver; one beam more makes it k + 1."""
+    increment = math.radians(deg) / per_sector
+    n_beams = k * per_sector + 1
+    assert len(sector_beams(n_beams, increment, deg)) == k
+    assert len(sector_beams(n_beams + 1, increment, deg)) == k + 1
+
+
 def test_a_neighbour_exactly_filter_distance_away_is_on_the_same_surface() -> None:
     """The isolated-return filter's bound is inclusive: two returns exactly
     ``filter_distance`` apart (the distance as the filter computes it) both stay."""
