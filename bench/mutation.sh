@@ -124,14 +124,21 @@ for module in "${modules[@]}"; do
     # The selected tests first (pre_mutation): the fastest as Python, a failure there a kill
     # (any other end, a timeout too, goes on), then all of them compiled; --rerun-all: the
     # whole list for what they miss.
+    # Each stage's end and seconds go to $work/stages.log (to weigh PYTHON_BUDGET by).
     cat > "$work/selected.sh" <<EOF
+start=\$SECONDS
 if [[ -s $tree/.mutant-python-tests ]]; then
     NUMBA_DISABLE_JIT=1 timeout -k 5 60 $venv/bin/python -m pytest -o addopts= -x -q \\
         -p no:cacheprovider -p mutmut_config -W 'ignore:overflow encountered:RuntimeWarning' \\
         @$tree/.mutant-python-tests
-    [[ \$? == 1 ]] && exit 1
+    status=\$?
+    echo "$module python \$status \$((SECONDS - start))" >> $work/stages.log
+    [[ \$status == 1 ]] && exit 1
 fi
-$pytest @$tree/.mutant-tests || exit 1
+$pytest @$tree/.mutant-tests
+status=\$?
+echo "$module compiled \$status \$((SECONDS - start))" >> $work/stages.log
+[[ \$status == 0 ]] || exit 1
 EOF
     PAFART_MUTATION_SELECT=$select PAFART_MUTATION_ARGS=$tree/.mutant-tests \
     PAFART_MUTATION_PYTHON_ARGS=$tree/.mutant-python-tests \

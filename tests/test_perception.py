@@ -162,6 +162,20 @@ def test_far_with_its_object_still_there_is_kept() -> None:
     assert removal_decisions(far, _scan(ranges), ORIGIN, PARAMS) == []
 
 
+@pytest.mark.parametrize("angle_min_deg", [165.0, -195.0, 525.0])
+def test_a_far_behind_the_robot_is_pruned_by_beams_whose_angles_pass_pi(angle_min_deg) -> None:
+    """A laser's beam angles may run past ±π (a full-turn scan from angle_min 0, a rear
+    mount): beams at 165°..195° (or the same directions named -195°..-165°, 525°..555°) see
+    the FAR straight behind the robot as free space, as beams ahead see one in front."""
+    behind = np.array([[-1.2, -0.1, -1.0, 0.1]])
+    scan = Scan(0, np.full(31, np.inf), math.radians(angle_min_deg), math.radians(1.0), 0.0,
+                2.0, "laser")
+    [d] = removal_decisions(behind, scan, ORIGIN, PARAMS)
+    assert d.action == PRUNE and d.index == 0
+    scan.ranges_m[15] = 1.1
+    assert removal_decisions(behind, scan, ORIGIN, PARAMS) == []
+
+
 def test_occluded_far_is_kept() -> None:
     far = np.array([[1.5, -0.1, 1.7, 0.1]])
     assert removal_decisions(far, _scan(np.full(31, 0.8)), ORIGIN, PARAMS) == []
