@@ -83,7 +83,7 @@ if [[ ! -f $work/commit || $(cat "$work/commit") != "$head" || ! -d $tree ]]; th
     "$venv/bin/pip" install -q -e "$tree[test]" 'mutmut>=2.5,<3' pytest-cov
 fi
 "$venv/bin/python" -c "import pytest_cov" 2>/dev/null || "$venv/bin/pip" install -q pytest-cov
-cp "$repo/bench/mutmut_config.py" "$tree/"
+cp "$repo/bench/mutmut_config.py" "$repo/bench/mutmut_forkserver.py" "$tree/"
 
 cd "$tree"
 export NUMBA_CACHE_DIR=$work/numba
@@ -95,6 +95,24 @@ export NUMBA_BOUNDSCHECK=1
 # the same size written in the same second ("+= 1" -> "-= 1") would run the unmutated code.
 export PYTHONDONTWRITEBYTECODE=1
 find "$tree" -name __pycache__ -type d -prune -exec rm -rf {} +
+
+# Two fork servers (bench/mutmut_forkserver.py) hold the third-party imports, ~2.7 s of every
+# pytest start: one with numba's JIT off, one with it on (numba reads that at import).
+servers=()
+stop_servers() { [[ ${#servers[@]} -eq 0 ]] || kill "${servers[@]}" 2>/dev/null || true; }
+trap stop_servers EXIT
+start_server() {  # SOCKET [ENV=VALUE ...]
+    local socket=$1
+    shift
+    rm -f "$socket"
+    env "$@" "$venv/bin/python" mutmut_forkserver.py serve "$socket" &
+    servers+=($!)
+    for _ in $(seq 600); do [[ -S $socket ]] && return; sleep 0.1; done
+    echo "mutation.sh: the fork server $socket did not start" >&2
+    exit 2
+}
+start_server "$work/python.sock" NUMBA_DISABLE_JIT=1
+start_server "$work/compiled.sock"
 for module in "${modules[@]}"; do
     # Which tests reach each line (bench/mutmut_config.py): one coverage run of the module's
     # tests with numba's JIT off, made once per copy (as Python, the hash kernels' wrapping
@@ -120,7 +138,7 @@ for module in "${modules[@]}"; do
     # one process, as the per-mutant times and limits were measured (addopts asks pytest-xdist
     # for one worker per core; a copy made before it had no xdist). mutmut exits non-zero
     # when mutants survive; the table below says how many.
-    pytest="timeout -k 5 ${limit[$module]} $venv/bin/python -m pytest -o addopts= -x -q -p no:cacheprovider"
+    pytest="timeout -k 5 ${limit[$module]} $venv/bin/python mutmut_forkserver.py run $work/compiled.sock -o addopts= -x -q -p no:cacheprovider"
     # The selected tests first (pre_mutation): the fastest as Python, a failure there a kill
     # (any other end, a timeout too, goes on), then all of them compiled; --rerun-all: the
     # whole list for what they miss.
@@ -128,7 +146,7 @@ for module in "${modules[@]}"; do
     cat > "$work/selected.sh" <<EOF
 start=\$SECONDS
 if [[ -s $tree/.mutant-python-tests ]]; then
-    NUMBA_DISABLE_JIT=1 timeout -k 5 60 $venv/bin/python -m pytest -o addopts= -x -q \\
+    timeout -k 5 60 $venv/bin/python mutmut_forkserver.py run $work/python.sock -o addopts= -x -q \\
         -p no:cacheprovider -p mutmut_config -W 'ignore:overflow encountered:RuntimeWarning' \\
         @$tree/.mutant-python-tests
     status=\$?
