@@ -13,9 +13,10 @@
 # cache's line table, and the run then fails ("Attribute Mutant.line is required") and hangs;
 # `--results` here reads the cache without mutmut.
 #
-# Each mutant first runs only the tests that reach its line, fastest first, then (if they all
-# pass) the module's whole list: bench/mutmut_config.py, which also skips `cache=True` →
-# `cache=False` in numba decorators (equivalent: caching only).
+# Each mutant runs only the tests that reach its line (a line none reaches, the module's whole
+# list): the fastest of them as Python first, then the rest compiled. bench/mutmut_config.py
+# says why; it also skips `cache=True` → `cache=False` in numba decorators (equivalent:
+# caching only).
 set -euo pipefail
 
 repo=$(cd "$(dirname "$0")/.." && pwd)
@@ -115,10 +116,13 @@ start_server "$work/python.sock" NUMBA_DISABLE_JIT=1
 start_server "$work/compiled.sock"
 for module in "${modules[@]}"; do
     # Which tests reach each line (bench/mutmut_config.py): one coverage run of the module's
-    # tests with numba's JIT off, made once per copy (as Python, the hash kernels' wrapping
-    # integer products warn).
+    # tests with numba's JIT off, made again when they change (as Python, the hash kernels'
+    # wrapping integer products warn).
     select=$tree/.mutation-select.$module.json
-    if [[ ! -f $select ]]; then
+    # shellcheck disable=SC2086
+    tests_hash=$(for t in ${tests[$module]}; do echo "${t%%::*}"; done | sort -u | xargs cat |
+                 sha256sum | cut -c1-16)
+    if [[ ! -f $select || $(cat "$select.tests" 2>/dev/null) != "$tests_hash" ]]; then
         echo "== which of ${tests[$module]} reach each line of ${source[$module]} (JIT off)"
         # shellcheck disable=SC2086
         NUMBA_DISABLE_JIT=1 COVERAGE_FILE=$tree/.coverage.$module "$venv/bin/python" -m pytest \
@@ -128,6 +132,7 @@ for module in "${modules[@]}"; do
             || echo "(some tests fail with the JIT off; the lines they reached still count)"
         "$venv/bin/python" mutmut_config.py build "$tree/.coverage.$module" \
             "$tree/.junit.$module.xml" "${source[$module]}" "$select"
+        echo "$tests_hash" > "$select.tests"
     fi
     echo "== mutmut on ${source[$module]} (tests: ${tests[$module]})"
     # mutmut 2 counts only exit status 1 as killed: a mutant that crashes the tests (a numba
@@ -139,30 +144,33 @@ for module in "${modules[@]}"; do
     # for one worker per core; a copy made before it had no xdist). mutmut exits non-zero
     # when mutants survive; the table below says how many.
     pytest="timeout -k 5 ${limit[$module]} $venv/bin/python mutmut_forkserver.py run $work/compiled.sock -o addopts= -x -q -p no:cacheprovider"
-    # The selected tests first (pre_mutation): the fastest as Python, a failure there a kill
-    # (any other end, a timeout too, goes on), then all of them compiled; --rerun-all: the
-    # whole list for what they miss.
-    # Each stage's end and seconds go to $work/stages.log (to weigh PYTHON_BUDGET by).
+    # The selected tests (pre_mutation): the fastest as Python, a failure there a kill, then
+    # the rest compiled (all of them if the Python stage did not end, e.g. timed out). Each
+    # stage's end and seconds go to $work/stages.log (to weigh PYTHON_BUDGET by).
     cat > "$work/selected.sh" <<EOF
 start=\$SECONDS
+rest=$tree/.mutant-compiled-tests
 if [[ -s $tree/.mutant-python-tests ]]; then
-    timeout -k 5 60 $venv/bin/python mutmut_forkserver.py run $work/python.sock -o addopts= -x -q \\
+    timeout -k 5 180 $venv/bin/python mutmut_forkserver.py run $work/python.sock -o addopts= -x -q \\
         -p no:cacheprovider -p mutmut_config -W 'ignore:overflow encountered:RuntimeWarning' \\
         @$tree/.mutant-python-tests
     status=\$?
     echo "$module python \$status \$((SECONDS - start))" >> $work/stages.log
     [[ \$status == 1 ]] && exit 1
+    [[ \$status == 0 ]] || rest=$tree/.mutant-tests
 fi
-$pytest @$tree/.mutant-tests
+[[ -s \$rest ]] || exit 0
+$pytest @\$rest
 status=\$?
 echo "$module compiled \$status \$((SECONDS - start))" >> $work/stages.log
 [[ \$status == 0 ]] || exit 1
 EOF
     PAFART_MUTATION_SELECT=$select PAFART_MUTATION_ARGS=$tree/.mutant-tests \
     PAFART_MUTATION_PYTHON_ARGS=$tree/.mutant-python-tests \
+    PAFART_MUTATION_COMPILED_ARGS=$tree/.mutant-compiled-tests \
     PAFART_MUTATION_SELECTED_RUNNER="bash $work/selected.sh" \
     "$venv/bin/mutmut" run --paths-to-mutate "${source[$module]}" --tests-dir tests \
-        --runner "bash -c '$pytest ${tests[$module]} || exit 1'" --rerun-all \
+        --runner "bash -c '$pytest ${tests[$module]} || exit 1'" \
         --test-time-base 120 --no-progress || true
 done
 summary

@@ -8,19 +8,21 @@ the four modules. Only the tests that execute the mutated statement can kill it,
 turns a coverage run of the module's tests with one context per test (taken with numba's JIT
 off, so kernel lines count as executed) into OUT: for each line of SOURCE, the tests whose run
 reached its statement, fastest first (JUNIT's times). mutmut then calls ``pre_mutation`` for
-each mutant; when the mutated line has tests there, they go to an argument file and the runner
-``PAFART_MUTATION_SELECTED_RUNNER`` (pytest ``@file``, ``-x``) runs only them. mutation.sh runs
-mutmut with ``--rerun-all``: a mutant those tests do not kill is run again against the whole
-list, so the selection can only make kills faster, never turn one into a survivor. Lines no
-test reached (import-time code, decorators) run the whole list.
+each mutant; when the mutated line has tests there, the runner ``PAFART_MUTATION_SELECTED_RUNNER``
+runs only them (pytest ``@file``, ``-x``); a test that never executes the mutated statement
+cannot tell the mutant from the original. Lines no test reached (import-time code, decorators)
+run the whole list. mutation.sh rebuilds OUT whenever the module's tests change, so a new test
+is never left out.
 
-Before those tests run as compiled code, the fastest of them (up to ``PYTHON_BUDGET`` seconds
-as measured) run once with numba's JIT off (``PAFART_MUTATION_PYTHON_ARGS``): a mutated module's
+The selected tests run in two stages. First the fastest of them (up to ``PYTHON_BUDGET``
+seconds as measured) with numba's JIT off (``PAFART_MUTATION_PYTHON_ARGS``): a mutated module's
 kernels take ~10 s to compile on this VM, more than most kills need, and the kernels are Python
-whose meaning numba keeps. A failure there is a kill; only the tests that pass with the JIT off
-on the unmutated tree (the coverage run's report) are taken, so none fails for being Python
-(a test that compares a kernel with its compiled self cannot pass so). A mutant they do not
-kill goes on to the compiled runs as before.
+whose meaning numba keeps. Only tests that pass with the JIT off on the unmutated tree (the
+coverage run's report) are taken, so none fails for being Python (a test that compares a
+kernel with its compiled self cannot pass so). A failure there is a kill. Then the rest of
+them compiled (``PAFART_MUTATION_COMPILED_ARGS``; all of them if the first stage did not end).
+A mutant that survives both is a survivor: counted conservatively, as a test that passed as
+Python is not run again compiled.
 
 One kind of mutant is skipped, not run: ``cache=True`` → ``cache=False`` in a numba decorator.
 numba's on-disk cache changes when a kernel is compiled, not what it computes (equivalent by
@@ -57,7 +59,7 @@ def _statement_lines(source: str) -> dict[int, int]:
     return first
 
 
-PYTHON_BUDGET = 20.0  # s of the coverage run's (JIT off) test time per mutant's Python stage
+PYTHON_BUDGET = 60.0  # s of the coverage run's (JIT off) test time per mutant's Python stage
 
 
 def _durations(junit: Path) -> tuple[dict[str, float], set[str]]:
@@ -153,11 +155,15 @@ def pre_mutation(context) -> None:
     if table["file"] != context.filename:
         return
     tests = table["lines"].get(str(context.current_line_index + 1))
-    if not tests:
+    if not tests:  # mutmut keeps the last mutant's command: set it back
+        context.config.test_command = context.config._default_test_command
         return
-    Path(os.environ["PAFART_MUTATION_ARGS"]).write_text("\n".join(tests) + "\n")
-    Path(os.environ["PAFART_MUTATION_PYTHON_ARGS"]).write_text(
-        "".join(f"{test}\n" for test in _python_stage(tests, table.get("python", {}))))
+    python = _python_stage(tests, table.get("python", {}))
+    compiled = [test for test in tests if test not in python]
+    for variable, chosen in (("PAFART_MUTATION_ARGS", tests),
+                             ("PAFART_MUTATION_PYTHON_ARGS", python),
+                             ("PAFART_MUTATION_COMPILED_ARGS", compiled)):
+        Path(os.environ[variable]).write_text("".join(f"{test}\n" for test in chosen))
     context.config.test_command = os.environ["PAFART_MUTATION_SELECTED_RUNNER"]
 
 
