@@ -151,7 +151,7 @@ for module in "${modules[@]}"; do
 start=\$SECONDS
 rest=$tree/.mutant-compiled-tests
 if [[ -s $tree/.mutant-python-tests ]]; then
-    timeout -k 5 180 $venv/bin/python mutmut_forkserver.py run $work/python.sock -o addopts= -x -q \\
+    timeout -k 5 90 $venv/bin/python mutmut_forkserver.py run $work/python.sock -o addopts= -x -q \\
         -p no:cacheprovider -p mutmut_config -W 'ignore:overflow encountered:RuntimeWarning' \\
         @$tree/.mutant-python-tests
     status=\$?
