@@ -36,7 +36,7 @@ declare -A limit=([fart]=300 [perception]=400 [metrics]=400 [minimax]=150)
 declare -A tests=(
     [fart]="tests/test_fart.py"
     [perception]="tests/test_perception.py tests/test_perception_near_walls.py tests/test_clockwise_scans.py tests/test_prediction_metrics.py tests/test_model_plugins.py::test_docs_list_every_builtin_parameter_with_its_default"
-    [metrics]="tests/test_metrics.py tests/test_prediction_metrics.py tests/test_clockwise_scans.py"
+    [metrics]="tests/test_metrics.py tests/test_prediction_metrics.py tests/test_clockwise_scans.py tests/test_replay.py::test_sweep_area_equals_shapely"
     [minimax]="tests/test_planning.py"
 )
 

@@ -37,6 +37,20 @@ def test_points_near_boxes_equals_all_pairs() -> None:
         assert np.array_equal(expected[:200], brute)
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.5, 5000.0), st.floats(0.0, 3.0), st.integers(0, 2**32 - 1))
+def test_points_near_boxes_equals_all_pairs_at_any_scale(extent: float, tol: float,
+                                                          seed: int) -> None:
+    """From a room to a campus (the grid's cells grow with the extent and with tol past a
+    metre): the same answer as every pair, for points and boxes anywhere in the extent."""
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-extent / 3, extent, (300, 2))
+    corner = rng.uniform(-extent / 3, extent, (40, 2))
+    boxes = np.column_stack([corner, corner + rng.uniform(0, extent / 50, (40, 2))])
+    assert np.array_equal(points_near_boxes(points, boxes, tol),
+                          point_box_distances(points, boxes) <= tol)
+
+
 def test_points_near_boxes_at_the_edges_of_its_input() -> None:
     """One point, one box, no points, no boxes: the index's early exits are for empty input
     only."""
