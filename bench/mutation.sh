@@ -99,9 +99,22 @@ find "$tree" -name __pycache__ -type d -prune -exec rm -rf {} +
 
 # Two fork servers (bench/mutmut_forkserver.py) hold the third-party imports, ~2.7 s of every
 # pytest start: one with numba's JIT off, one with it on (numba reads that at import).
+# Stopping this script stops mutmut first (its whole process group: mutmut leaves a worker
+# that runs the queue on), then the servers (a mutant run without them would count as killed),
+# and puts back a module mutmut had mutated.
 servers=()
-stop_servers() { [[ ${#servers[@]} -eq 0 ]] || kill "${servers[@]}" 2>/dev/null || true; }
-trap stop_servers EXIT
+mutmut_pid=
+stop() {
+    [[ -z $mutmut_pid ]] || kill -- "-$mutmut_pid" 2>/dev/null || true
+    [[ -z $mutmut_pid ]] || wait "$mutmut_pid" 2>/dev/null || true
+    [[ ${#servers[@]} -eq 0 ]] || kill "${servers[@]}" 2>/dev/null || true
+    for module in "${modules[@]}"; do
+        [[ ! -f $tree/${source[$module]}.bak ]] || mv "$tree/${source[$module]}.bak" "$tree/${source[$module]}"
+    done
+}
+trap stop EXIT
+trap 'exit 143' TERM
+trap 'exit 130' INT
 start_server() {  # SOCKET [ENV=VALUE ...]
     local socket=$1
     shift
@@ -169,8 +182,11 @@ EOF
     PAFART_MUTATION_PYTHON_ARGS=$tree/.mutant-python-tests \
     PAFART_MUTATION_COMPILED_ARGS=$tree/.mutant-compiled-tests \
     PAFART_MUTATION_SELECTED_RUNNER="bash $work/selected.sh" \
-    "$venv/bin/mutmut" run --paths-to-mutate "${source[$module]}" --tests-dir tests \
+    setsid "$venv/bin/mutmut" run --paths-to-mutate "${source[$module]}" --tests-dir tests \
         --runner "bash -c '$pytest ${tests[$module]} || exit 1'" \
-        --test-time-base 120 --no-progress || true
+        --test-time-base 120 --no-progress &
+    mutmut_pid=$!
+    wait "$mutmut_pid" || true
+    mutmut_pid=
 done
 summary
