@@ -468,6 +468,8 @@ def test_sectors_of_the_smallest_and_degenerate_scans() -> None:
     assert sector_beams(5, 0.0, 10.0) == []
     assert sector_beams(3, 1.0, 90.0) == [(0, 1), (1, 2)]
     assert sector_beams(3, -1.0, 90.0) == [(0, 1), (1, 2)]
+    # an increment wider than a sector: each pair of beams one sector, none of a single beam
+    assert sector_beams(3, 1.0, 30.0) == [(0, 1), (1, 2)]
 
 
 @given(st.integers(1, 12), st.integers(1, 60), st.floats(1.0, 90.0))
