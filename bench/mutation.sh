@@ -176,7 +176,11 @@ fi
 $pytest @\$rest
 status=\$?
 echo "$module compiled \$status \$((SECONDS - start))" >> $work/stages.log
-[[ \$status == 0 ]] || exit 1
+case \$status in
+    0) exit 0 ;;
+    4|5) exit 2 ;;  # pytest's usage error, no test found: the selection is stale, not a kill
+    *) exit 1 ;;
+esac
 EOF
     PAFART_MUTATION_SELECT=$select PAFART_MUTATION_ARGS=$tree/.mutant-tests \
     PAFART_MUTATION_PYTHON_ARGS=$tree/.mutant-python-tests \

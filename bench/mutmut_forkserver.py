@@ -9,7 +9,9 @@ from disk) and calls ``pytest.main`` in the fork.
     python mutmut_forkserver.py run SOCKET ARGS   (pytest's exit status; closing it stops the run)
 
 The client imports nothing heavy, so it starts in ~30 ms; killing it (``timeout``) kills the
-fork. Numba reads its settings at import: one server serves one setting (JIT off or on).
+fork. A client that finds no server stops the mutmut it runs under rather than fail (a failure
+would count as a kill). Numba reads its settings at import: one server serves one setting
+(JIT off or on).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import signal
 import socket
 import subprocess
 import sys
+from pathlib import Path
 
 OWN = ("pafart_tools", "tests", "cli", "mutmut_config", "conftest")
 PROBE = """
@@ -96,9 +99,26 @@ def serve(path: str) -> None:
                     break
 
 
+def _stop_mutmut() -> None:
+    """Without its server a run cannot judge a mutant, and any failure counts as a kill: stop
+    the mutmut session this client runs in (mutation.sh starts mutmut with setsid)."""
+    leader = os.getsid(0)
+    try:
+        command = Path(f"/proc/{leader}/cmdline").read_bytes()
+    except OSError:
+        return
+    if b"mutmut" in command:
+        os.killpg(leader, signal.SIGTERM)
+
+
 def run(path: str, args: list[str]) -> int:
     client = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    client.connect(path)
+    try:
+        client.connect(path)
+    except OSError as error:
+        print(f"mutmut_forkserver: {path}: {error}; stopping mutmut", file=sys.stderr)
+        _stop_mutmut()
+        return 4
     client.sendall((json.dumps({"cwd": os.getcwd(), "args": args}) + "\n").encode())
     reply = client.makefile().readline().strip()
     return int(reply) if reply else 1

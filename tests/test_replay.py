@@ -141,13 +141,15 @@ def test_summary_equals_shapely_on_the_final_map(paper_runs, model: str) -> None
                         abs_tol=1e-12)
 
 
+@pytest.mark.parametrize("bounds", [(0.2, -0.1, 7.2, 7.0), (-0.1, 0.2, 7.0, 7.2)])
 @pytest.mark.parametrize("lattice", [False, True])
-def test_sweep_area_equals_shapely(lattice: bool) -> None:
+def test_sweep_area_equals_shapely(lattice: bool, bounds: tuple) -> None:
     """Random boxes, and boxes on a 0.1 m lattice (shared edges, repeats, empty boxes), in
-    bounds whose four sides all differ (clipping one side by another's value shows)."""
+    bounds whose four sides all differ, either way round, with boxes past every side
+    (clipping one side by another's value shows)."""
     rng = np.random.default_rng(3)
     for _ in range(30):
-        corner = rng.uniform(0, 7.2, (50, 2))  # some past the bounds' top, 7.0
+        corner = rng.uniform(-0.7, 7.4, (50, 2))
         fars = np.column_stack([corner, corner + rng.uniform(0, 0.6, (50, 2))])
         corner = rng.uniform(0, 6, (5, 2))
         obstacles = np.column_stack([corner, corner + rng.uniform(0.1, 1.5, (5, 2))])
@@ -155,9 +157,10 @@ def test_sweep_area_equals_shapely(lattice: bool) -> None:
         if lattice:
             fars, obstacles, g = np.round(fars, 1), np.round(obstacles, 1), round(g, 1)
             fars = np.concatenate([fars, fars[:5]])
-        expected = _shapely_false_area(fars, obstacles, (0.2, -0.1, 7.2, 7.0), g)
-        got = false_occupied_area(fars, obstacles, (0.2, -0.1, 7.2, 7.0), g)
-        assert math.isclose(got, expected, rel_tol=1e-9, abs_tol=1e-12)
+        for some in (fars, fars[:2]):  # and more obstacles than FARs
+            expected = _shapely_false_area(some, obstacles, bounds, g)
+            got = false_occupied_area(some, obstacles, bounds, g)
+            assert math.isclose(got, expected, rel_tol=1e-9, abs_tol=1e-12)
 
 
 def test_same_log_twice_gives_identical_bundles(smoke_log: Path, tmp_path: Path) -> None:
