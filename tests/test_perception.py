@@ -194,6 +194,37 @@ def test_far_no_beam_reaches_is_kept() -> None:
                              0.0, 0.05)
 
 
+def test_a_return_exactly_at_the_slice_radius_plus_margin_is_in_the_slice() -> None:
+    """Γ's bound is inclusive: a return exactly ``radius + margin`` away (as the kernel adds
+    them) is the object still there; one a float farther is free space beyond it."""
+    far = (1.0, -0.1, 1.2, 0.1)
+    scan = _scan([np.inf] * 31)
+    angles, half_step, margin = scan.angles_rad, abs(scan.angle_increment) / 2, 0.05
+    _, _, radius = rect_slice(0.0, 0.0, 0.5 * (angles[0] + angles[30]), *far)
+    ranges = np.full(31, np.inf)
+    ranges[15] = radius + margin
+    assert not slice_is_free(0.0, 0.0, 0.0, *far, angles, ranges, 0, 30, half_step, margin)
+    ranges[15] = np.nextafter(radius + margin, np.inf)
+    assert slice_is_free(0.0, 0.0, 0.0, *far, angles, ranges, 0, 30, half_step, margin)
+
+
+@pytest.mark.parametrize("edge", [0, 1])
+def test_a_beam_exactly_on_the_slice_edge_reaches_it(edge: int) -> None:
+    """Γ's angular bounds are inclusive: a beam (of no width here) exactly along Γ's lower or
+    upper edge, as the kernel computes it, reaches Γ, and its return inside keeps the FAR."""
+    far = (1.0, 0.05, 1.2, 0.2)
+    angles = np.linspace(math.radians(-15.0), math.radians(15.0), 31)
+    mid = 0.5 * (angles[0] + angles[30])
+    along = rect_slice(0.0, 0.0, mid, *far)[edge] + mid
+    # the beam next outside the edge, moved onto it (the beams stay in order)
+    k = 15 + (math.floor, math.ceil)[edge](math.degrees(along))
+    angles[k] = along
+    ranges = np.full(31, np.inf)
+    assert slice_is_free(0.0, 0.0, 0.0, *far, angles, ranges, 0, 30, 0.0, 0.05)
+    ranges[k] = 1.1
+    assert not slice_is_free(0.0, 0.0, 0.0, *far, angles, ranges, 0, 30, 0.0, 0.05)
+
+
 def test_fig5a_one_radial_border_shrinks() -> None:
     # The FAR reaches above the upper radial border; the part inside A is free.
     far = np.array([[1.2, 0.1, 1.4, 0.6]])
