@@ -89,17 +89,33 @@ def _assert_index(net: PAFARTNA) -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"rho": -0.1}, "rho"),
-        ({"rho": 1.5}, "rho"),
-        ({"rho": float("nan")}, "rho"),
-        ({"alpha": 0.0}, "alpha"),
-        ({"alpha": -1.0}, "alpha"),
-        ({"dim": 0}, "dim"),
+        ({"rho": -0.1}, r"^rho must lie in \[0, 1\]"),
+        ({"rho": 1.5}, r"^rho must lie in \[0, 1\]"),
+        ({"rho": float("nan")}, r"^rho must lie in \[0, 1\]"),
+        ({"alpha": 0.0}, "^alpha must be > 0"),
+        ({"alpha": -1.0}, "^alpha must be > 0"),
+        ({"dim": 0}, "^dim must be an integer >= 1"),
     ],
 )
 def test_bad_parameters_are_refused(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         PAFARTNA(**kwargs)
+
+
+@pytest.mark.parametrize("rho", [0.0, 1.0])
+def test_vigilance_at_either_end_of_its_range_is_accepted(rho: float) -> None:
+    """rho in [0, 1], ends included (eq. (2)): rho = 0 makes one category of everything,
+    rho = 1 a category per distinct input."""
+    net = PAFARTNA(rho=rho)
+    for x in ([0.1, 0.1], [0.9, 0.8], [0.1, 0.1]):
+        net.learn(x)
+    assert net.n_categories == (1 if rho == 0.0 else 2)
+
+
+def test_the_choice_parameter_defaults_to_the_papers() -> None:
+    """alpha = 0.001, the choice parameter of T_j (Section II), as docs/parameters.md gives
+    it for the models built on this class."""
+    assert PAFARTNA().alpha == 0.001
 
 
 @pytest.mark.parametrize(
