@@ -273,6 +273,23 @@ def test_indexed_equals_full_search_with_cd_operations(rho: float, ops: list) ->
         _assert_index(fast)
 
 
+def test_indexed_equals_full_search_through_index_rebuilds(monkeypatch) -> None:
+    """Thousands of small categories overflow the index's pool again and again; each rebuild
+    files every category afresh, in every cell of its reach span, and learning goes on the
+    same as the full search."""
+    rebuilds = []
+    rebuild = PAFARTNA._rebuild_index
+    monkeypatch.setattr(PAFARTNA, "_rebuild_index", lambda net: (rebuilds.append(net.n_categories),
+                                                                 rebuild(net)))
+    points = np.random.default_rng(11).uniform(0, 1, (3000, 2))
+    fast, slow = PAFARTNA(rho=0.995), PAFARTNA(rho=0.995, index=False)
+    for x in points:
+        assert fast.learn(x) == slow.learn(x)
+    assert len(rebuilds) > 5 and rebuilds[-1] > 1000
+    _assert_same(fast, slow)
+    _assert_index(fast)
+
+
 # ---- Theorem 1 and Theorem 2 -------------------------------------------------------------------
 
 
