@@ -176,6 +176,19 @@ def test_a_far_behind_the_robot_is_pruned_by_beams_whose_angles_pass_pi(angle_mi
     assert removal_decisions(behind, scan, ORIGIN, PARAMS) == []
 
 
+@pytest.mark.parametrize("sector_deg", [90.0, 120.0])
+def test_a_far_near_the_side_of_a_wide_sector_is_pruned(sector_deg: float) -> None:
+    """Sectors wider than the paper's 30°: a free FAR 40° off the middle of a 90° or 120°
+    sector is still found in it (the sectors' angular prefilter must span the whole sector)."""
+    n = int(sector_deg) + 1
+    scan = _scan([np.inf] * n, aperture_deg=sector_deg, max_range=4.0)
+    params = PerceptionParams(perceptual_range=10.0, sector_deg=sector_deg)
+    c, s = math.cos(math.radians(40.0)), math.sin(math.radians(40.0))
+    far = np.array([[1.5 * c - 0.05, 1.5 * s - 0.05, 1.5 * c + 0.05, 1.5 * s + 0.05]])
+    [d] = removal_decisions(far, scan, ORIGIN, params)
+    assert d.action == PRUNE and d.index == 0
+
+
 def test_occluded_far_is_kept() -> None:
     far = np.array([[1.5, -0.1, 1.7, 0.1]])
     assert removal_decisions(far, _scan(np.full(31, 0.8)), ORIGIN, PARAMS) == []
