@@ -51,6 +51,15 @@ def test_points_near_boxes_equals_all_pairs_at_any_scale(extent: float, tol: flo
                           point_box_distances(points, boxes) <= tol)
 
 
+def test_false_area_of_one_far_and_of_fars_outside_the_bounds() -> None:
+    """One FAR alone is its grown box's area; FARs wholly outside the bounds make none."""
+    none = np.zeros((0, 4))
+    one = np.array([[1.0, 1.0, 1.5, 1.2]])
+    assert math.isclose(false_occupied_area(one, none, (0, 0, 4, 3), 0.1), 0.7 * 0.4)
+    outside = np.array([[5.0, 5.0, 6.0, 6.0], [-3.0, 1.0, -2.0, 2.0]])
+    assert false_occupied_area(outside, none, (0, 0, 4, 3), 0.1) == 0.0
+
+
 def test_points_near_boxes_at_the_edges_of_its_input() -> None:
     """One point, one box, no points, no boxes: the index's early exits are for empty input
     only."""
