@@ -150,7 +150,8 @@ for module in "${modules[@]}"; do
     echo "== mutmut on ${source[$module]} (tests: ${tests[$module]})"
     # mutmut 2 counts only exit status 1 as killed: a mutant that crashes the tests (a numba
     # kernel handed garbage segfaults) or breaks their collection (2) would "survive", so the
-    # runner turns every failure into 1. A mutant that loops forever is stopped by `timeout`
+    # runner turns every failure into 1 (but pytest's 4 and 5, a usage error or no test
+    # found: a stale selection, which selected.sh reports as 2). A mutant that loops forever is stopped by `timeout`
     # and counts as killed too: mutmut's own timeout kills the shell, not the pytest under it,
     # which then ran on as an orphan holding mutmut's pipe (the run "hung"). `-o addopts=`:
     # one process, as the per-mutant times and limits were measured (addopts asks pytest-xdist
