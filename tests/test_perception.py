@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from pafart_tools.geometry import (
@@ -449,6 +449,60 @@ def test_prefilters_keep_exactly_what_the_full_analysis_keeps(seed: int, beams: 
                                                        d.new or (0.0,) * 4])))
            for d in removal_decisions(rects, scan, sensor, PARAMS)]
     assert got == _unfiltered_decisions(rects, scan, sensor, PARAMS)
+
+
+@settings(max_examples=200, deadline=None)
+@given(turn=st.floats(-math.pi, math.pi) | st.sampled_from([0.0, math.pi / 2, math.pi,
+                                                           -math.pi / 2]),
+       offset=st.floats(-1.5, 1.5), beams=st.sampled_from([360, 181, 40, 7]),
+       aperture_deg=st.sampled_from([360.0, 270.0, 180.0, 90.0]),
+       beam=st.floats(0.0, 1.0), side=st.floats(0.8, 0.98), ccw=st.booleans(),
+       distance=st.floats(0.5, 3.5))
+@example(turn=0.0, offset=0.0, beams=7, aperture_deg=360.0, beam=0.5, side=0.95, ccw=True,
+         distance=2.0)
+@example(turn=0.0, offset=0.0, beams=7, aperture_deg=360.0, beam=0.5, side=0.95, ccw=False,
+         distance=2.0)
+@example(turn=math.pi, offset=0.0, beams=7, aperture_deg=360.0, beam=0.5, side=0.95, ccw=True,
+         distance=2.0)
+@example(turn=math.pi, offset=0.0, beams=7, aperture_deg=360.0, beam=0.5, side=0.95,
+         ccw=False, distance=2.0)
+@example(turn=math.pi / 2, offset=0.5, beams=360, aperture_deg=360.0, beam=0.0, side=0.875,
+         ccw=False, distance=1.0)
+@example(turn=math.pi / 2, offset=-0.5, beams=360, aperture_deg=360.0, beam=0.0, side=0.875,
+         ccw=True, distance=1.0)
+@example(turn=0.0, offset=-0.5, beams=360, aperture_deg=360.0, beam=0.0, side=0.875,
+         ccw=True, distance=1.0)
+@example(turn=0.0, offset=0.5, beams=360, aperture_deg=360.0, beam=0.0, side=0.875,
+         ccw=False, distance=1.0)
+def test_a_far_in_the_edge_of_one_beams_footprint_is_decided_as_by_the_full_analysis(
+        turn: float, offset: float, beams: int, aperture_deg: float, beam: float, side: float,
+        ccw: bool, distance: float) -> None:
+    """A FAR much smaller than the beam spacing, inside one beam's footprint close to one of
+    its edges, in a free scan: only that beam sees through it, so the footprint pre-filter must
+    pass it on and it is changed as the full analysis changes it. The footprint's edges are
+    the beam's direction turned by the heading ∓ half a spacing; an edge turned wrongly
+    (``s / ws`` for ``s * ws``, ``c / wc`` for ``c * wc``) narrows the footprint past the FAR
+    at some headings only, e.g. within half a spacing of 0 or π (``turn`` + ``offset`` half
+    spacings), and most in coarse scans, where 1 − cos(half spacing) is large; ``c / ws`` for
+    ``c * ws`` narrows it in a fine scan just off ±π/2, where c is tiny, and ``s / ws`` just
+    off 0 or π: the examples."""
+    step = math.radians(aperture_deg) / (beams if aperture_deg == 360.0 else beams - 1)
+    half_step = step / 2
+    heading = math.remainder(turn + offset * half_step, 2 * math.pi)
+    scan = Scan(0, np.full(beams, np.inf), -math.radians(aperture_deg) / 2, step, 0.0, 4.0,
+                "laser")
+    k = 1 + round(beam * (beams - 3))  # a beam with a neighbour either side, in a sector
+    direction = heading + scan.angles_rad[k] + (side if ccw else -side) * half_step
+    centre = distance * np.array([math.cos(direction), math.sin(direction)])
+    size = distance * 0.01 * half_step  # a hundredth of the footprint's width across
+    rects = np.array([[*(centre - size), *(centre + size)]])
+    sensor = Pose2D(0.0, 0.0, heading)
+    got = [(d.index, d.action, tuple(np.concatenate([d.keep or (0.0,) * 4,
+                                                       d.new or (0.0,) * 4])))
+           for d in removal_decisions(rects, scan, sensor, PARAMS)]
+    expected = _unfiltered_decisions(rects, scan, sensor, PARAMS)
+    assert expected, "the full analysis changes a FAR a free beam sees through"
+    assert got == expected
 
 
 # ---- points and the learner -----------------------------------------------------------------
