@@ -3,13 +3,14 @@
 #
 #   bash bench/mutation.sh [fart|perception|metrics|minimax ...]   (default: all four)
 #   bash bench/mutation.sh --results                              (the table and the survivors)
+#   bash bench/mutation.sh --export                               (the results to reports/mutation)
 #
 # Why mutmut 2 and not 3: mutmut 3 skips every decorated function, and the kernels that matter
 # here are @njit; mutmut 2 rewrites the whole file, so numba compiles the mutant like any source.
 # The work happens in a copy of the committed tree under $PAFART_MUTATION_DIR (default
 # ~/.cache/pafart-tools/mutation) with its own venv; the working tree is never touched. A run
-# that is stopped resumes where it was if HEAD has not moved; after a new commit it starts
-# afresh. Do not run `mutmut show`/`results` in the copy while a run goes on: they rewrite the
+# that is stopped resumes where it was; after a new commit the copy is made again and keeps
+# what its cache knew (below). Do not run `mutmut show`/`results` in the copy while a run goes on: they rewrite the
 # cache's line table, and the run then fails ("Attribute Mutant.line is required") and hangs;
 # `--results` here reads the cache without mutmut.
 #
@@ -63,6 +64,13 @@ if [[ ${1:-} == --results ]]; then
     summary
     exit 0
 fi
+if [[ ${1:-} == --export ]]; then
+    # What the copy learned, into the repository (bench/mutation_results.py): commit it, and
+    # the next copy, on any machine, starts from it.
+    "$venv/bin/python" "$repo/bench/mutation_results.py" export "$tree/.mutmut-cache" "$repo" \
+        "$(cat "$work/commit")" "$repo/reports/mutation"
+    exit 0
+fi
 
 modules=("$@")
 [[ ${#modules[@]} -gt 0 ]] || modules=(perception fart minimax metrics)
@@ -76,12 +84,23 @@ if [[ ! -x $venv/bin/python ]]; then
 fi
 # A copy of HEAD: kept, with its mutmut cache, while HEAD is the commit it was made from.
 head=$(git -C "$repo" rev-parse HEAD)
+# Its mutmut cache goes over to the next copy (mutmut carries each result onto the new source
+# by diffing the lines, keeps a killed mutant killed, tests any other again when the tests
+# changed); a first copy starts from the results committed in reports/mutation.
 if [[ ! -f $work/commit || $(cat "$work/commit") != "$head" || ! -d $tree ]]; then
+    [[ ! -f $tree/.mutmut-cache ]] || mv "$tree/.mutmut-cache" "$work/carried-cache"
     rm -rf "$tree"
     mkdir -p "$tree"
     git -C "$repo" archive HEAD | tar -x -C "$tree"
-    echo "$head" > "$work/commit"
     "$venv/bin/pip" install -q -e "$tree[test]" 'mutmut>=2.5,<3' pytest-cov
+    if [[ -f $work/carried-cache ]]; then
+        mv "$work/carried-cache" "$tree/.mutmut-cache"
+        (cd "$tree" && "$venv/bin/python" "$repo/bench/mutation_results.py" renumber "${source[@]}")
+    elif compgen -G "$repo/reports/mutation/*.csv" >/dev/null; then
+        (cd "$tree" && "$venv/bin/python" "$repo/bench/mutation_results.py" import \
+            "$repo/reports/mutation" "$repo")
+    fi
+    echo "$head" > "$work/commit"
 fi
 "$venv/bin/python" -c "import pytest_cov" 2>/dev/null || "$venv/bin/pip" install -q pytest-cov
 cp "$repo/bench/mutmut_config.py" "$repo/bench/mutmut_forkserver.py" "$tree/"
