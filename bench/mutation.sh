@@ -52,16 +52,18 @@ rows = pd.read_sql_query(
     db)
 table = rows.pivot_table(index="file", columns="status", values="line", aggfunc="count", fill_value=0)
 print(table.to_string())
-survived = rows[rows.status.isin(["bad_survived", "bad_timeout", "ok_suspicious"])]
-if len(survived):
-    print("\nsurvivors (file: lines):")
-    for file, group in survived.groupby("file"):
-        print(f"  {file}: {', '.join(str(n) for n in sorted(set(group.line)))}")
 EOF
 }
 
 if [[ ${1:-} == --results ]]; then
     summary
+    # each survivor as mutated, with its answer from reports/mutation/answers.csv
+    results=$(mktemp -d)
+    trap 'rm -rf "$results"' EXIT
+    "$venv/bin/python" "$repo/bench/mutation_results.py" export "$tree/.mutmut-cache" "$repo" \
+        "$(cat "$work/commit")" "$results" >/dev/null
+    "$venv/bin/python" "$repo/bench/mutation_results.py" survivors "$results" "$repo" \
+        "$repo/reports/mutation/answers.csv"
     exit 0
 fi
 if [[ ${1:-} == --export ]]; then

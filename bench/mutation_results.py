@@ -16,6 +16,10 @@ again once the tests' hash differs from the one it was tested against.
     python mutation_results.py export CACHE REPO COMMIT OUTDIR   (in the copy's venv)
     python mutation_results.py import CSVDIR REPO                (cwd: the copy's tree)
     python mutation_results.py renumber SOURCE...                (cwd: the copy's tree)
+    python mutation_results.py survivors CSVDIR REPO [ANSWERS]   (each survivor, its answer)
+
+`reports/mutation/answers.csv` holds, by hand, why each surviving mutant is equivalent (file,
+the line's text, mutmut's index, the answer); a survivor without one is work left.
 """
 
 from __future__ import annotations
@@ -111,6 +115,8 @@ def import_results(csvdir: str, repo: str) -> dict[str, int]:
     here = {_tests_hash("tests"): hash_of_tests(["tests"])}
     taken = {}
     for path in sorted(pathlib.Path(csvdir).glob("*.csv")):
+        if path.name == "answers.csv":
+            continue
         table = pd.read_csv(path, dtype={"tests_hash": str}, keep_default_na=False)
         for (file, commit), group in table.groupby(["file", "commit"]):
             source = _source_at(repo, commit, file)
@@ -144,6 +150,34 @@ def renumber(files: list[str]) -> None:
         update_line_numbers(file)
 
 
+def _mutated_line(source: str, file: str, text: str, index: int, line: int) -> str:
+    """The line as mutant ``index`` of it reads (mutmut's own mutation, made in memory)."""
+    from mutmut import Context, RelativeMutationID, mutate
+    context = Context(source=source, filename=file,
+                      mutation_id=RelativeMutationID(text, index, line - 1))
+    with contextlib.redirect_stdout(io.StringIO()):
+        mutated, _ = mutate(context)
+    mutated_lines = mutated.split("\n")
+    if len(mutated_lines) < len(source.split("\n")):
+        return "(the line removed)"
+    return mutated_lines[line - 1].strip()
+
+
+def survivors(results: pd.DataFrame, repo: str, answers: str) -> pd.DataFrame:
+    """The mutants of ``results`` (rows as :func:`export` writes them) that no test killed,
+    each with its line as mutated and the answer given for it in ``answers`` (file, text,
+    index, answer: why it is equivalent), matched by the line's text so it outlives
+    renumbering."""
+    left = results[results.status.isin(["bad_survived", "bad_timeout", "ok_suspicious"])].copy()
+    known = (pd.read_csv(answers, keep_default_na=False) if pathlib.Path(answers).exists()
+             else pd.DataFrame(columns=["file", "text", "index", "answer"]))
+    sources = {(f, c): (_source_at(repo, c, f) or b"").decode()
+               for f, c in left[["file", "commit"]].drop_duplicates().itertuples(index=False)}
+    left["mutated"] = [_mutated_line(sources[row.file, row.commit], row.file, row.text,
+                                     row.index, row.line) for row in left.itertuples()]
+    return left.merge(known, on=["file", "text", "index"], how="left").fillna({"answer": ""})
+
+
 def main(argv: list[str]) -> None:
     match argv:
         case ["export", cache, repo, commit, outdir]:
@@ -152,6 +186,16 @@ def main(argv: list[str]) -> None:
         case ["import", csvdir, repo]:
             for file, count in import_results(csvdir, repo).items():
                 print(f"{file}: {count} mutants' results from {csvdir}")
+        case ["survivors", csvdir, repo, *rest] if len(rest) <= 1:
+            answers = rest[0] if rest else str(pathlib.Path(csvdir) / "answers.csv")
+            results = pd.concat([pd.read_csv(p, dtype={"tests_hash": str}, keep_default_na=False)
+                                 for p in sorted(pathlib.Path(csvdir).glob("*.csv"))
+                                 if p.name != "answers.csv"])
+            table = survivors(results, repo, answers)
+            for row in table.itertuples():
+                print(f"{row.file}:{row.line} #{row.index} {row.status}: {row.text.strip()}\n"
+                      f"    -> {row.mutated}\n    {row.answer or 'UNANSWERED'}")
+            print(f"{len(table)} survivors, {int((table.answer == '').sum())} unanswered")
         case ["renumber", *files] if files:
             renumber(files)
         case _:
