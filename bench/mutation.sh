@@ -88,15 +88,20 @@ fi
 head=$(git -C "$repo" rev-parse HEAD)
 # Its mutmut cache goes over to the next copy (mutmut carries each result onto the new source
 # by diffing the lines, keeps a killed mutant killed, tests any other again when the tests
-# changed); a first copy starts from the results committed in reports/mutation.
+# changed), and so do the test selections (each made again when its module or tests changed);
+# a first copy starts from the results committed in reports/mutation.
 if [[ ! -f $work/commit || $(cat "$work/commit") != "$head" || ! -d $tree ]]; then
-    [[ ! -f $tree/.mutmut-cache ]] || mv "$tree/.mutmut-cache" "$work/carried-cache"
+    rm -rf "$work/carried"
+    mkdir -p "$work/carried"
+    if [[ -f $tree/.mutmut-cache ]]; then
+        mv "$tree/.mutmut-cache" "$tree"/.mutation-select.* "$work/carried/" 2>/dev/null || true
+    fi
     rm -rf "$tree"
     mkdir -p "$tree"
     git -C "$repo" archive HEAD | tar -x -C "$tree"
     "$venv/bin/pip" install -q -e "$tree[test]" 'mutmut>=2.5,<3' pytest-cov
-    if [[ -f $work/carried-cache ]]; then
-        mv "$work/carried-cache" "$tree/.mutmut-cache"
+    if [[ -f $work/carried/.mutmut-cache ]]; then
+        mv "$work/carried"/.[!.]* "$tree/"
         (cd "$tree" && "$venv/bin/python" "$repo/bench/mutation_results.py" renumber "${source[@]}")
     elif compgen -G "$repo/reports/mutation/*.csv" >/dev/null; then
         (cd "$tree" && "$venv/bin/python" "$repo/bench/mutation_results.py" import \
@@ -150,12 +155,12 @@ start_server "$work/python.sock" NUMBA_DISABLE_JIT=1
 start_server "$work/compiled.sock"
 for module in "${modules[@]}"; do
     # Which tests reach each line (bench/mutmut_config.py): one coverage run of the module's
-    # tests with numba's JIT off, made again when they change (as Python, the hash kernels'
-    # wrapping integer products warn).
+    # tests with numba's JIT off, made again when they or the module change (as Python, the
+    # hash kernels' wrapping integer products warn).
     select=$tree/.mutation-select.$module.json
     # shellcheck disable=SC2086
-    tests_hash=$(for t in ${tests[$module]}; do echo "${t%%::*}"; done | sort -u | xargs cat |
-                 sha256sum | cut -c1-16)
+    tests_hash=$(for t in ${tests[$module]} ${source[$module]}; do echo "${t%%::*}"; done |
+                 sort -u | xargs cat | sha256sum | cut -c1-16)
     if [[ ! -f $select || $(cat "$select.tests" 2>/dev/null) != "$tests_hash" ]]; then
         echo "== which of ${tests[$module]} reach each line of ${source[$module]} (JIT off)"
         # shellcheck disable=SC2086

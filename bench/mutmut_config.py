@@ -10,8 +10,10 @@ off, so kernel lines count as executed) into OUT: for each line of SOURCE, the t
 reached its statement, fastest first (JUNIT's times). mutmut then calls ``pre_mutation`` for
 each mutant; when the mutated line has tests there, the runner ``PAFART_MUTATION_SELECTED_RUNNER``
 runs only them (pytest ``@file``, ``-x``); a test that never executes the mutated statement
-cannot tell the mutant from the original. Lines no test reached (import-time code, decorators)
-run the whole list. mutation.sh rebuilds OUT whenever the module's tests change, so a new test
+cannot tell the mutant from the original. Lines no test's context reached (import-time code:
+constants, decorators, defaults, which run at collection) are reached by every test that
+imports the module: they get the whole list, fastest first, through the same two stages
+below. mutation.sh rebuilds OUT whenever the module's tests change, so a new test
 is never left out.
 
 The selected tests run in two stages. First the fastest of them (up to ``PYTHON_BUDGET``
@@ -93,7 +95,9 @@ def build(coverage_file: Path, junit: Path, source: Path, out: Path) -> None:
         if statement in by_line:
             lines[str(line)] = sorted(by_line[statement], key=lambda t: (times.get(t, 1e9), t))
     python = {test: t for test, t in times.items() if test not in failed}
-    out.write_text(json.dumps({"file": str(source), "lines": lines, "python": python}))
+    every = sorted(times, key=lambda t: (times[t], t))
+    out.write_text(json.dumps({"file": str(source), "lines": lines, "python": python,
+                               "all": every}))
 
 
 def _exact_fma(x: float, y: float, z: float) -> float:
@@ -154,7 +158,7 @@ def pre_mutation(context) -> None:
     table = _table(select)
     if table["file"] != context.filename:
         return
-    tests = table["lines"].get(str(context.current_line_index + 1))
+    tests = table["lines"].get(str(context.current_line_index + 1)) or table.get("all")
     if not tests:  # mutmut keeps the last mutant's command: set it back
         context.config.test_command = context.config._default_test_command
         return
