@@ -221,6 +221,54 @@ def test_a_return_exactly_at_the_slice_radius_plus_margin_is_in_the_slice() -> N
     assert slice_is_free(0.0, 0.0, 0.0, *far, angles, ranges, 0, 30, half_step, margin)
 
 
+def _slice_is_free_beam_by_beam(ox, oy, heading, rect, angles, ranges, k0, k1, half_step,
+                                margin) -> bool:
+    """slice_is_free without its jump to the beams that can reach Γ: every beam of the sector
+    tried."""
+    mid = 0.5 * (angles[k0] + angles[k1])
+    lo, hi, radius = rect_slice(ox, oy, heading + mid, *rect)
+    reached = False
+    for k in range(k0, k1 + 1):
+        if angles[k] + half_step < lo + mid or angles[k] - half_step > hi + mid:
+            continue
+        reached = True
+        if ranges[k] <= radius + margin:
+            return False
+    return reached
+
+
+@settings(max_examples=300, deadline=None)
+@given(beams=st.integers(2, 40), spread=st.floats(0.05, 1.0), first=st.integers(0, 39),
+       width=st.integers(0, 39), at=st.floats(-0.2, 1.2), distance=st.floats(0.2, 5.0),
+       size=st.floats(0.001, 1.0), heading=st.floats(-math.pi, math.pi),
+       ranges=st.lists(st.floats(0.0, 6.0) | st.just(math.inf), min_size=40, max_size=40),
+       margin=st.floats(0.0, 0.3))
+@example(beams=3, spread=1.5 * 3 / (2 * math.pi), first=0, width=2, at=4.425 / 4.5,
+         distance=1.0, size=0.05 / 1.5, heading=0.0, ranges=[math.inf] * 40, margin=0.05)
+def test_the_beams_slice_is_free_tries_are_every_beam_that_can_reach_the_slice(
+        beams: int, spread: float, first: int, width: int, at: float, distance: float,
+        size: float, heading: float, ranges: list[float], margin: float) -> None:
+    """The jump to the beams whose footprint can meet Γ leaves out none of them, in fine scans
+    and in coarse ones. The example: beams at −1.5, 0 and 1.5 rad, Γ at 2.15–2.2 rad, inside
+    the last beam's footprint (to 2.25); `(lo − half_step − a0) * step` for `/ step` starts
+    past it. A slice anywhere from before the sector to past it; one-beam sectors too (where
+    the jump must not be taken: no step to divide by), and the answer a bool."""
+    increment = spread * 2 * math.pi / beams
+    angles = -0.5 * increment * (beams - 1) + increment * np.arange(beams)
+    k0 = min(first, beams - 1)
+    k1 = min(k0 + width, beams - 1)
+    a0, a1 = angles[k0], angles[k1]
+    direction = heading + a0 + at * (a1 - a0 + increment) - 0.5 * increment
+    centre = distance * np.array([math.cos(direction), math.sin(direction)])
+    half = 0.5 * size * distance * increment
+    rect = (*(centre - half), *(centre + half))
+    returns = np.array(ranges[:beams])
+    expected = _slice_is_free_beam_by_beam(0.0, 0.0, heading, rect, angles, returns, k0, k1,
+                                           increment / 2, margin)
+    assert slice_is_free(0.0, 0.0, heading, *rect, angles, returns, k0, k1, increment / 2,
+                         margin) == expected
+
+
 @pytest.mark.parametrize("edge", [0, 1])
 def test_a_beam_exactly_on_the_slice_edge_reaches_it(edge: int) -> None:
     """Γ's angular bounds are inclusive: a beam (of no width here) exactly along Γ's lower or
