@@ -245,14 +245,21 @@ def _slice_is_free_beam_by_beam(ox, oy, heading, rect, angles, ranges, k0, k1, h
        margin=st.floats(0.0, 0.3))
 @example(beams=3, spread=1.5 * 3 / (2 * math.pi), first=0, width=2, at=4.425 / 4.5,
          distance=1.0, size=0.05 / 1.5, heading=0.0, ranges=[math.inf] * 40, margin=0.05)
+@example(beams=40, spread=0.5, first=0, width=39, at=0.9, distance=1.0, size=0.01, heading=0.0,
+         ranges=[math.inf] * 40, margin=0.05)
+@example(beams=40, spread=0.5, first=10, width=20, at=0.9, distance=1.0, size=0.01,
+         heading=0.0, ranges=[math.inf] * 40, margin=0.05)
+@example(beams=5, spread=0.5, first=2, width=0, at=1.2, distance=1.0, size=0.01, heading=0.0,
+         ranges=[math.inf] * 40, margin=0.05)
 def test_the_beams_slice_is_free_tries_are_every_beam_that_can_reach_the_slice(
         beams: int, spread: float, first: int, width: int, at: float, distance: float,
         size: float, heading: float, ranges: list[float], margin: float) -> None:
     """The jump to the beams whose footprint can meet Γ leaves out none of them, in fine scans
-    and in coarse ones. The example: beams at −1.5, 0 and 1.5 rad, Γ at 2.15–2.2 rad, inside
-    the last beam's footprint (to 2.25); `(lo − half_step − a0) * step` for `/ step` starts
-    past it. A slice anywhere from before the sector to past it; one-beam sectors too (where
-    the jump must not be taken: no step to divide by), and the answer a bool."""
+    and in coarse ones. The first example: beams at −1.5, 0 and 1.5 rad, Γ at 2.15–2.2 rad,
+    inside the last beam's footprint (to 2.25); `(lo − half_step − a0) * step` for `/ step`
+    starts past it (and in a fine scan, the next two, the jump's end falls short). A slice
+    anywhere from before the sector to past it; one-beam sectors too (where the jump must not be
+    taken: no step to divide by; the last example), and the answer a bool."""
     increment = spread * 2 * math.pi / beams
     angles = -0.5 * increment * (beams - 1) + increment * np.arange(beams)
     k0 = min(first, beams - 1)
@@ -514,6 +521,10 @@ def test_prefilters_keep_exactly_what_the_full_analysis_keeps(seed: int, beams: 
          distance=2.0)
 @example(turn=math.pi, offset=0.0, beams=7, aperture_deg=360.0, beam=0.5, side=0.95,
          ccw=False, distance=2.0)
+@example(turn=math.pi / 2, offset=0.0, beams=7, aperture_deg=360.0, beam=0.5, side=0.95,
+         ccw=True, distance=2.0)
+@example(turn=math.pi / 2, offset=0.0, beams=7, aperture_deg=360.0, beam=0.5, side=0.95,
+         ccw=False, distance=2.0)
 @example(turn=math.pi / 2, offset=0.5, beams=360, aperture_deg=360.0, beam=0.0, side=0.875,
          ccw=False, distance=1.0)
 @example(turn=math.pi / 2, offset=-0.5, beams=360, aperture_deg=360.0, beam=0.0, side=0.875,
@@ -531,7 +542,8 @@ def test_a_far_in_the_edge_of_one_beams_footprint_is_decided_as_by_the_full_anal
     the beam's direction turned by the heading ∓ half a spacing; an edge turned wrongly
     (``s / ws`` for ``s * ws``, ``c / wc`` for ``c * wc``) narrows the footprint past the FAR
     at some headings only, e.g. within half a spacing of 0 or π (``turn`` + ``offset`` half
-    spacings), and most in coarse scans, where 1 − cos(half spacing) is large; ``c / ws`` for
+    spacings), and most in coarse scans, where 1 − cos(half spacing) is large (``s / wc``
+    likewise, near ±π/2); ``c / ws`` for
     ``c * ws`` narrows it in a fine scan just off ±π/2, where c is tiny, and ``s / ws`` just
     off 0 or π: the examples."""
     step = math.radians(aperture_deg) / (beams if aperture_deg == 360.0 else beams - 1)
