@@ -19,7 +19,7 @@ again once the tests' hash differs from the one it was tested against.
     python mutation_results.py survivors CSVDIR REPO [ANSWERS]   (each survivor, its answer)
 
 `reports/mutation/answers.csv` holds, by hand, why each surviving mutant is equivalent (file,
-the line's text, mutmut's index, the answer); a survivor without one is work left.
+function, the line's text, mutmut's index, the answer); a survivor without one is work left.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ import contextlib
 import hashlib
 import io
 import pathlib
+import re
 import sqlite3
 import subprocess
 import sys
@@ -163,19 +164,41 @@ def _mutated_line(source: str, file: str, text: str, index: int, line: int) -> s
     return mutated_lines[line - 1].strip()
 
 
+def function_at(source: str, line: int) -> str:
+    """The name of the function line ``line`` (1-based) belongs to: for a decorator the one it
+    decorates, for module-level code ""; with the line's text it tells apart lines that read
+    the same in different functions (a ``break``, an ``@njit``)."""
+    lines = source.split("\n")
+    text = lines[line - 1]
+    if text.lstrip().startswith("@"):
+        for after in lines[line:]:
+            if match := re.match(r"\s*def (\w+)", after):
+                return match.group(1)
+        return ""
+    indent = len(text) - len(text.lstrip())
+    for before in reversed(lines[: line - 1]):
+        match = re.match(r"(\s*)def (\w+)", before)
+        if match and len(match.group(1)) < indent:
+            return match.group(2)
+    return ""
+
+
 def survivors(results: pd.DataFrame, repo: str, answers: str) -> pd.DataFrame:
     """The mutants of ``results`` (rows as :func:`export` writes them) that no test killed,
-    each with its line as mutated and the answer given for it in ``answers`` (file, text,
-    index, answer: why it is equivalent), matched by the line's text so it outlives
-    renumbering."""
+    each with its line as mutated and the answer given for it in ``answers`` (file, function,
+    text, index, answer: why it is equivalent), matched by the line's text and function so it
+    outlives renumbering."""
+    columns = ["file", "function", "text", "index"]
     left = results[results.status.isin(["bad_survived", "bad_timeout", "ok_suspicious"])].copy()
     known = (pd.read_csv(answers, keep_default_na=False) if pathlib.Path(answers).exists()
-             else pd.DataFrame(columns=["file", "text", "index", "answer"]))
+             else pd.DataFrame(columns=[*columns, "answer"]))
     sources = {(f, c): (_source_at(repo, c, f) or b"").decode()
                for f, c in left[["file", "commit"]].drop_duplicates().itertuples(index=False)}
     left["mutated"] = [_mutated_line(sources[row.file, row.commit], row.file, row.text,
                                      row.index, row.line) for row in left.itertuples()]
-    return left.merge(known, on=["file", "text", "index"], how="left").fillna({"answer": ""})
+    left["function"] = [function_at(sources[row.file, row.commit], row.line)
+                        for row in left.itertuples()]
+    return left.merge(known, on=columns, how="left").fillna({"answer": ""})
 
 
 def main(argv: list[str]) -> None:
@@ -193,7 +216,8 @@ def main(argv: list[str]) -> None:
                                  if p.name != "answers.csv"])
             table = survivors(results, repo, answers)
             for row in table.itertuples():
-                print(f"{row.file}:{row.line} #{row.index} {row.status}: {row.text.strip()}\n"
+                print(f"{row.file}:{row.line} ({row.function or 'module'}) #{row.index} "
+                      f"{row.status}: {row.text.strip()}\n"
                       f"    -> {row.mutated}\n    {row.answer or 'UNANSWERED'}")
             print(f"{len(table)} survivors, {int((table.answer == '').sum())} unanswered")
         case ["renumber", *files] if files:

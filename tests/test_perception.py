@@ -565,6 +565,32 @@ def test_a_far_in_the_edge_of_one_beams_footprint_is_decided_as_by_the_full_anal
     assert got == expected
 
 
+@pytest.mark.parametrize("along_x", [True, False])
+@pytest.mark.parametrize("shift", [0.0, 0.9, -1.3])
+def test_a_long_far_whose_middle_is_out_of_range_and_one_end_in_it_is_decided(
+        along_x: bool, shift: float) -> None:
+    """A long thin FAR whose middle lies beyond the laser's range and whose near end lies
+    within it: the reach pre-filter bounds its nearest point by the centre's distance less
+    half its diagonal, and must not skip it. Lying across an axis of the world (``shift``
+    places it there or not), a diagonal taken from x1 + x0 for x1 − x0 would be short."""
+    length, thin = 4.0, 0.01
+    lo, hi = shift - length / 2, shift + length / 2
+    sensor_along, sensor_across = shift + 1.9, -3.6  # the near end 3.6 m off, the middle 4.1 m
+    if along_x:
+        rects = np.array([[lo, 0.0, hi, thin]])
+        sensor = Pose2D(sensor_along, sensor_across, math.pi / 2)
+    else:
+        rects = np.array([[0.0, lo, thin, hi]])
+        sensor = Pose2D(sensor_across, sensor_along, 0.0)
+    scan = Scan(0, np.full(360, np.inf), -math.pi, 2 * math.pi / 360, 0.0, 4.0, "laser")
+    got = [(d.index, d.action, tuple(np.concatenate([d.keep or (0.0,) * 4,
+                                                       d.new or (0.0,) * 4])))
+           for d in removal_decisions(rects, scan, sensor, PARAMS)]
+    expected = _unfiltered_decisions(rects, scan, sensor, PARAMS)
+    assert expected, "the free beams that reach the near end change the FAR"
+    assert got == expected
+
+
 # ---- points and the learner -----------------------------------------------------------------
 
 
