@@ -19,7 +19,8 @@ again once the tests' hash differs from the one it was tested against.
     python mutation_results.py survivors CSVDIR REPO [ANSWERS]   (each survivor, its answer)
 
 `reports/mutation/answers.csv` holds, by hand, why each surviving mutant is equivalent (file,
-function, the line's text, mutmut's index, the answer); a survivor without one is work left.
+function, occurrence, the line's text, mutmut's index, the answer); a survivor without one is
+work left.
 """
 
 from __future__ import annotations
@@ -164,31 +165,32 @@ def _mutated_line(source: str, file: str, text: str, index: int, line: int) -> s
     return mutated_lines[line - 1].strip()
 
 
-def function_at(source: str, line: int) -> str:
-    """The name of the function line ``line`` (1-based) belongs to: for a decorator the one it
-    decorates, for module-level code ""; with the line's text it tells apart lines that read
-    the same in different functions (a ``break``, an ``@njit``)."""
+def function_at(source: str, line: int) -> tuple[str, int]:
+    """Where line ``line`` (1-based) is, in words that outlive renumbering: the function it
+    belongs to (for a decorator the one it decorates, for module-level code ""), and which of
+    that function's lines reading the same it is (1 for the first): a ``continue`` or a
+    ``break`` reads the same in many places that mean different things."""
     lines = source.split("\n")
     text = lines[line - 1]
     if text.lstrip().startswith("@"):
         for after in lines[line:]:
             if match := re.match(r"\s*def (\w+)", after):
-                return match.group(1)
-        return ""
+                return match.group(1), 1
+        return "", 1
     indent = len(text) - len(text.lstrip())
-    for before in reversed(lines[: line - 1]):
-        match = re.match(r"(\s*)def (\w+)", before)
+    for begin in range(line - 1, 0, -1):
+        match = re.match(r"(\s*)def (\w+)", lines[begin - 1])
         if match and len(match.group(1)) < indent:
-            return match.group(2)
-    return ""
+            return match.group(2), lines[begin - 1 : line].count(text)
+    return "", lines[:line].count(text)
 
 
 def survivors(results: pd.DataFrame, repo: str, answers: str) -> pd.DataFrame:
     """The mutants of ``results`` (rows as :func:`export` writes them) that no test killed,
     each with its line as mutated and the answer given for it in ``answers`` (file, function,
-    text, index, answer: why it is equivalent), matched by the line's text and function so it
-    outlives renumbering."""
-    columns = ["file", "function", "text", "index"]
+    occurrence, text, index, answer: why it is equivalent), matched by where the line is
+    (:func:`function_at`) and its text so it outlives renumbering."""
+    columns = ["file", "function", "occurrence", "text", "index"]
     left = results[results.status.isin(["bad_survived", "bad_timeout", "ok_suspicious"])].copy()
     known = (pd.read_csv(answers, keep_default_na=False) if pathlib.Path(answers).exists()
              else pd.DataFrame(columns=[*columns, "answer"]))
@@ -196,8 +198,9 @@ def survivors(results: pd.DataFrame, repo: str, answers: str) -> pd.DataFrame:
                for f, c in left[["file", "commit"]].drop_duplicates().itertuples(index=False)}
     left["mutated"] = [_mutated_line(sources[row.file, row.commit], row.file, row.text,
                                      row.index, row.line) for row in left.itertuples()]
-    left["function"] = [function_at(sources[row.file, row.commit], row.line)
-                        for row in left.itertuples()]
+    left["function"], left["occurrence"] = zip(
+        *(function_at(sources[row.file, row.commit], row.line) for row in left.itertuples()),
+        strict=True) if len(left) else ((), ())
     return left.merge(known, on=columns, how="left").fillna({"answer": ""})
 
 

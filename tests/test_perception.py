@@ -572,7 +572,9 @@ def test_a_long_far_whose_middle_is_out_of_range_and_one_end_in_it_is_decided(
     """A long thin FAR whose middle lies beyond the laser's range and whose near end lies
     within it: the reach pre-filter bounds its nearest point by the centre's distance less
     half its diagonal, and must not skip it. Lying across an axis of the world (``shift``
-    places it there or not), a diagonal taken from x1 + x0 for x1 − x0 would be short."""
+    places it there or not), a diagonal taken from x1 + x0 for x1 − x0 would be short. With
+    it, a FAR out of reach listed first, and a point FAR exactly at the range (a bound equal
+    to the range is not past it)."""
     length, thin = 4.0, 0.01
     lo, hi = shift - length / 2, shift + length / 2
     sensor_along, sensor_across = shift + 1.9, -3.6  # the near end 3.6 m off, the middle 4.1 m
@@ -582,12 +584,16 @@ def test_a_long_far_whose_middle_is_out_of_range_and_one_end_in_it_is_decided(
     else:
         rects = np.array([[0.0, lo, thin, hi]])
         sensor = Pose2D(sensor_across, sensor_along, 0.0)
+    out_of_reach = [100.0, 100.0, 100.5, 100.5]  # listed first, left out, the rest analysed
+    on_the_limit = [sensor.x + 4.0 * math.cos(sensor.theta), sensor.y +
+                    4.0 * math.sin(sensor.theta)] * 2  # a point exactly at the range
+    rects = np.array([out_of_reach, *rects, on_the_limit])
     scan = Scan(0, np.full(360, np.inf), -math.pi, 2 * math.pi / 360, 0.0, 4.0, "laser")
     got = [(d.index, d.action, tuple(np.concatenate([d.keep or (0.0,) * 4,
                                                        d.new or (0.0,) * 4])))
            for d in removal_decisions(rects, scan, sensor, PARAMS)]
     expected = _unfiltered_decisions(rects, scan, sensor, PARAMS)
-    assert expected, "the free beams that reach the near end change the FAR"
+    assert [j for j, *_ in expected] == [1, 2], "the free beams reaching them change both"
     assert got == expected
 
 

@@ -157,9 +157,11 @@ def test_sweep_area_equals_shapely(lattice: bool, bounds: tuple) -> None:
         if lattice:
             fars, obstacles, g = np.round(fars, 1), np.round(obstacles, 1), round(g, 1)
             fars = np.concatenate([fars, fars[:5]])
-        for some in (fars, fars[:2]):  # and more obstacles than FARs
-            expected = _shapely_false_area(some, obstacles, bounds, g)
-            got = false_occupied_area(some, obstacles, bounds, g)
+        # and more obstacles than FARs; two boxes in all (the sweep's last-event test)
+        for some, among in ((fars, obstacles), (fars[:2], obstacles), (fars[:2], obstacles[:0]),
+                            (fars[:1], obstacles[:1])):
+            expected = _shapely_false_area(some, among, bounds, g)
+            got = false_occupied_area(some, among, bounds, g)
             assert math.isclose(got, expected, rel_tol=1e-9, abs_tol=1e-12)
 
 
