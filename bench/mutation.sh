@@ -10,9 +10,9 @@
 # The work happens in a copy of the committed tree under $PAFART_MUTATION_DIR (default
 # ~/.cache/pafart-tools/mutation) with its own venv; the working tree is never touched. A run
 # that is stopped resumes where it was; after a new commit the copy is made again and keeps
-# what its cache knew (below). Do not run `mutmut show`/`results` in the copy while a run goes on: they rewrite the
-# cache's line table, and the run then fails ("Attribute Mutant.line is required") and hangs;
-# `--results` here reads the cache without mutmut.
+# what its cache knew (below). Do not run `mutmut show`/`results` in the copy while a run goes
+# on: they rewrite the cache's line table, and the run then fails ("Attribute Mutant.line is
+# required") and hangs; `--results` here reads the cache without mutmut.
 #
 # Each mutant runs only the tests that reach its line (a line none reaches, the module's whole
 # list): the fastest of them as Python first, then the rest compiled. bench/mutmut_config.py
@@ -84,12 +84,12 @@ mkdir -p "$work"
 if [[ ! -x $venv/bin/python ]]; then
     python3 -m venv "$venv"
 fi
-# A copy of HEAD: kept, with its mutmut cache, while HEAD is the commit it was made from.
+# A copy of HEAD, made again when HEAD moves. Its mutmut cache goes over to the next copy
+# (mutmut carries each result onto the new source by diffing the lines, keeps a killed mutant
+# killed, tests any other again when the tests changed), and so do the test selections (each
+# made again when its module or tests changed); a first copy starts from the results committed
+# in reports/mutation.
 head=$(git -C "$repo" rev-parse HEAD)
-# Its mutmut cache goes over to the next copy (mutmut carries each result onto the new source
-# by diffing the lines, keeps a killed mutant killed, tests any other again when the tests
-# changed), and so do the test selections (each made again when its module or tests changed);
-# a first copy starts from the results committed in reports/mutation.
 if [[ ! -f $work/commit || $(cat "$work/commit") != "$head" || ! -d $tree ]]; then
     rm -rf "$work/carried"
     mkdir -p "$work/carried"

@@ -13,7 +13,7 @@ runs only them (pytest ``@file``, ``-x``); a test that never executes the mutate
 cannot tell the mutant from the original. Lines no test's context reached (import-time code:
 constants, decorators, defaults, which run at collection) are reached by every test that
 imports the module: they get the whole list, fastest first, through the same two stages
-below. mutation.sh rebuilds OUT whenever the module's tests change, so a new test
+below. mutation.sh rebuilds OUT whenever the module or its tests change, so a new test
 is never left out.
 
 The selected tests run in two stages. First the fastest of them (up to ``PYTHON_BUDGET``
