@@ -53,6 +53,13 @@ def _lines(source: bytes) -> list[str]:
     return lines[:-1] if lines and lines[-1] == "" else lines
 
 
+def _results(csvdir: str):
+    """(path, table) of each results CSV in ``csvdir`` (answers.csv is not one)."""
+    for path in sorted(pathlib.Path(csvdir).glob("*.csv")):
+        if path.name != "answers.csv":
+            yield path, pd.read_csv(path, dtype={"tests_hash": str}, keep_default_na=False)
+
+
 def _tests_hash(tests_dir: str) -> str:
     """mutmut's hash of the tests, made portable: mutmut hashes the files in `os.walk` order,
     which differs between file systems, so the same tests hash differently on another machine.
@@ -116,10 +123,7 @@ def import_results(csvdir: str, repo: str) -> dict[str, int]:
     _bind()
     here = {_tests_hash("tests"): hash_of_tests(["tests"])}
     taken = {}
-    for path in sorted(pathlib.Path(csvdir).glob("*.csv")):
-        if path.name == "answers.csv":
-            continue
-        table = pd.read_csv(path, dtype={"tests_hash": str}, keep_default_na=False)
+    for path, table in _results(csvdir):
         for (file, commit), group in table.groupby(["file", "commit"]):
             source = _source_at(repo, commit, file)
             if source is None:
@@ -214,9 +218,7 @@ def main(argv: list[str]) -> None:
                 print(f"{file}: {count} mutants' results from {csvdir}")
         case ["survivors", csvdir, repo, *rest] if len(rest) <= 1:
             answers = rest[0] if rest else str(pathlib.Path(csvdir) / "answers.csv")
-            results = pd.concat([pd.read_csv(p, dtype={"tests_hash": str}, keep_default_na=False)
-                                 for p in sorted(pathlib.Path(csvdir).glob("*.csv"))
-                                 if p.name != "answers.csv"])
+            results = pd.concat([table for _, table in _results(csvdir)])
             table = survivors(results, repo, answers)
             for row in table.itertuples():
                 print(f"{row.file}:{row.line} ({row.function or 'module'}) #{row.index} "

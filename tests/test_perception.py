@@ -455,6 +455,12 @@ def _unfiltered_decisions(rects, scan, sensor, params) -> list:
     return [(j, int(actions[j]), tuple(out[j].ravel())) for j in np.flatnonzero(actions)]
 
 
+def _decisions(rects, scan, sensor, params) -> list:
+    """``removal_decisions`` in ``_unfiltered_decisions``' form, to compare the two."""
+    return [(d.index, d.action, tuple(np.concatenate([d.keep or (0.0,) * 4, d.new or (0.0,) * 4])))
+            for d in removal_decisions(rects, scan, sensor, params)]
+
+
 @settings(max_examples=100, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), beams=st.sampled_from([360, 181, 40, 7]),
        clockwise=st.booleans())
@@ -500,9 +506,7 @@ def test_prefilters_keep_exactly_what_the_full_analysis_keeps(seed: int, beams: 
     if clockwise:
         scan = Scan(0, ranges[::-1].copy(), float(angles[-1]), float(angles[0] - angles[1]),
                     0.0, 4.0, "laser")
-    got = [(d.index, d.action, tuple(np.concatenate([d.keep or (0.0,) * 4,
-                                                       d.new or (0.0,) * 4])))
-           for d in removal_decisions(rects, scan, sensor, PARAMS)]
+    got = _decisions(rects, scan, sensor, PARAMS)
     assert got == _unfiltered_decisions(rects, scan, sensor, PARAMS)
 
 
@@ -543,9 +547,8 @@ def test_a_far_in_the_edge_of_one_beams_footprint_is_decided_as_by_the_full_anal
     (``s / ws`` for ``s * ws``, ``c / wc`` for ``c * wc``) narrows the footprint past the FAR
     at some headings only, e.g. within half a spacing of 0 or π (``turn`` + ``offset`` half
     spacings), and most in coarse scans, where 1 − cos(half spacing) is large (``s / wc``
-    likewise, near ±π/2); ``c / ws`` for
-    ``c * ws`` narrows it in a fine scan just off ±π/2, where c is tiny, and ``s / ws`` just
-    off 0 or π: the examples."""
+    likewise, near ±π/2); ``c / ws`` for ``c * ws`` narrows it in a fine scan just off ±π/2,
+    where c is tiny, and ``s / ws`` just off 0 or π: the examples."""
     step = math.radians(aperture_deg) / (beams if aperture_deg == 360.0 else beams - 1)
     half_step = step / 2
     heading = math.remainder(turn + offset * half_step, 2 * math.pi)
@@ -557,9 +560,7 @@ def test_a_far_in_the_edge_of_one_beams_footprint_is_decided_as_by_the_full_anal
     size = distance * 0.01 * half_step  # a hundredth of the footprint's width across
     rects = np.array([[*(centre - size), *(centre + size)]])
     sensor = Pose2D(0.0, 0.0, heading)
-    got = [(d.index, d.action, tuple(np.concatenate([d.keep or (0.0,) * 4,
-                                                       d.new or (0.0,) * 4])))
-           for d in removal_decisions(rects, scan, sensor, PARAMS)]
+    got = _decisions(rects, scan, sensor, PARAMS)
     expected = _unfiltered_decisions(rects, scan, sensor, PARAMS)
     assert expected, "the full analysis changes a FAR a free beam sees through"
     assert got == expected
@@ -589,9 +590,7 @@ def test_a_long_far_whose_middle_is_out_of_range_and_one_end_in_it_is_decided(
                     4.0 * math.sin(sensor.theta)] * 2  # a point exactly at the range
     rects = np.array([out_of_reach, *rects, on_the_limit])
     scan = Scan(0, np.full(360, np.inf), -math.pi, 2 * math.pi / 360, 0.0, 4.0, "laser")
-    got = [(d.index, d.action, tuple(np.concatenate([d.keep or (0.0,) * 4,
-                                                       d.new or (0.0,) * 4])))
-           for d in removal_decisions(rects, scan, sensor, PARAMS)]
+    got = _decisions(rects, scan, sensor, PARAMS)
     expected = _unfiltered_decisions(rects, scan, sensor, PARAMS)
     assert [j for j, *_ in expected] == [1, 2], "the free beams reaching them change both"
     assert got == expected
