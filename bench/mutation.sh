@@ -107,6 +107,12 @@ if [[ ! -f $work/commit || $(cat "$work/commit") != "$head" || ! -d $tree ]]; th
         (cd "$tree" && "$venv/bin/python" "$repo/bench/mutation_results.py" import \
             "$repo/reports/mutation" "$repo")
     fi
+    # A survivor answered equivalent is not run again when only the tests changed
+    # (bench/mutation_results.py settle says why).
+    if [[ -f $tree/.mutmut-cache && -f $repo/reports/mutation/answers.csv ]]; then
+        (cd "$tree" && "$venv/bin/python" "$repo/bench/mutation_results.py" settle \
+            "$repo/reports/mutation/answers.csv")
+    fi
     echo "$head" > "$work/commit"
 fi
 "$venv/bin/python" -c "import pytest_cov" 2>/dev/null || "$venv/bin/pip" install -q pytest-cov

@@ -16,6 +16,7 @@ again once the tests' hash differs from the one it was tested against.
     python mutation_results.py export CACHE REPO COMMIT OUTDIR   (in the copy's venv)
     python mutation_results.py import CSVDIR REPO                (cwd: the copy's tree)
     python mutation_results.py renumber SOURCE...                (cwd: the copy's tree)
+    python mutation_results.py settle ANSWERS                    (cwd: the copy's tree)
     python mutation_results.py survivors CSVDIR REPO [ANSWERS]   (each survivor, its answer)
 
 `reports/mutation/answers.csv` holds, by hand, why each surviving mutant is equivalent (file,
@@ -156,6 +157,33 @@ def renumber(files: list[str]) -> None:
         update_line_numbers(file)
 
 
+def settle(answers: str) -> int:
+    """Mark each survivor of the cache in the current directory that ``answers`` calls
+    equivalent as tested against today's tests, so mutmut does not run it again; return how
+    many. mutmut tests a survivor again whenever any test changed, ~100 s of CPU for one of
+    perception's, and an equivalent mutant is one no test can kill: re-running the 63 answered
+    so was ~2 CPU-hours of each session. A mutant whose line changed is a new one (untested)."""
+    from mutmut.cache import hash_of_tests
+    known = pd.read_csv(answers, keep_default_na=False)
+    known = known[known.answer.str.startswith("equivalent")]
+    db = sqlite3.connect(".mutmut-cache")
+    rows = pd.read_sql_query(
+        "select Mutant.id, SourceFile.filename as file, Line.line_number + 1 as line, "
+        "Mutant.\"index\", Line.line as text from Mutant join Line on Mutant.line = Line.id "
+        "join SourceFile on Line.sourcefile = SourceFile.id "
+        "where Mutant.status = 'bad_survived'", db)
+    sources = {file: pathlib.Path(file).read_text() for file in rows.file.unique()}
+    where = [function_at(sources[row.file], row.line) for row in rows.itertuples()]
+    rows["function"] = [function for function, _ in where]
+    rows["occurrence"] = [occurrence for _, occurrence in where]
+    settled = rows.merge(known, on=["file", "function", "occurrence", "text", "index"])
+    present = hash_of_tests(["tests"])
+    with db:
+        db.executemany("update Mutant set tested_against_hash = ? where id = ?",
+                       [(present, int(i)) for i in settled.id])
+    return len(settled)
+
+
 def _mutated_line(source: str, file: str, text: str, index: int, line: int) -> str:
     """The line as mutant ``index`` of it reads (mutmut's own mutation, made in memory)."""
     from mutmut import Context, RelativeMutationID, mutate
@@ -227,6 +255,8 @@ def main(argv: list[str]) -> None:
             print(f"{len(table)} survivors, {int((table.answer == '').sum())} unanswered")
         case ["renumber", *files] if files:
             renumber(files)
+        case ["settle", answers]:
+            print(f"{settle(answers)} survivors answered equivalent are not run again")
         case _:
             raise SystemExit(__doc__)
 
