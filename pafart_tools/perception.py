@@ -309,9 +309,7 @@ def _footprint_passes(centre, width, near, margin, angles, ranges, half_step, ox
     outside), within half a beam spacing of that beam: so Q's farthest corner is no nearer
     than ``_footprint_near`` of the beam, and the beam returns beyond that plus the margin.
     """
-    n = angles.shape[0]
-    if n < 2:
-        return n == 1 and ranges[0] > near + margin
+    n = angles.shape[0]  # two at least: a scan of one beam has no sector to analyse
     step = (angles[n - 1] - angles[0]) / (n - 1)
     if step <= 0:
         return True

@@ -511,6 +511,40 @@ def test_prefilters_keep_exactly_what_the_full_analysis_keeps(seed: int, beams: 
 
 
 @settings(max_examples=200, deadline=None)
+@given(beams=st.integers(2, 6), aperture_deg=st.floats(10.0, 180.0),
+       sector_deg=st.sampled_from([30.0, 90.0, 180.0]), heading=st.floats(-math.pi, math.pi),
+       where=st.lists(st.tuples(st.floats(-0.6, 0.6), st.floats(0.05, 0.95),
+                                st.floats(0.001, 0.2)), min_size=1, max_size=6),
+       occluded=st.lists(st.booleans(), min_size=6, max_size=6))
+@example(beams=2, aperture_deg=172.0, sector_deg=180.0, heading=0.0, where=[(0.47, 0.2, 0.01)],
+         occluded=[False] * 6)
+def test_coarse_scans_and_wide_sectors_keep_exactly_what_the_full_analysis_keeps(
+        beams: int, aperture_deg: float, sector_deg: float, heading: float,
+        where: list[tuple[float, float, float]], occluded: list[bool]) -> None:
+    """The pre-filters on the scans that stress their arithmetic: two to six beams up to 180°
+    apart (a sector of two beams only, or beams wider than a sector), sectors up to the 180°
+    allowed. Small FARs anywhere around the laser's aperture (``where``: the direction as a
+    fraction of the aperture past its middle, the distance as a fraction of the range, the
+    size), some beams blocked close in front; decisions equal the full analysis bit for bit.
+    The example: a FAR seen only by the second of two beams 172° apart, past the sector's
+    middle by nearly its whole half width."""
+    aperture = math.radians(aperture_deg)
+    step = aperture / (beams - 1)
+    ranges = np.where(np.array(occluded[:beams]), 0.05, np.inf)
+    scan = Scan(0, ranges, -aperture / 2, step, 0.0, 4.0, "laser")
+    params = dataclasses.replace(PARAMS, sector_deg=sector_deg, perceptual_range=4.0)
+    sensor = Pose2D(0.3, -0.2, heading)
+    rects = []
+    for direction, distance, size in where:
+        angle, reach = heading + direction * aperture, 4.0 * distance
+        cx, cy = sensor.x + reach * math.cos(angle), sensor.y + reach * math.sin(angle)
+        rects.append((cx - size, cy - size, cx + size, cy + size))
+    rects = np.array(rects)
+    assert _decisions(rects, scan, sensor, params) == _unfiltered_decisions(rects, scan, sensor,
+                                                                            params)
+
+
+@settings(max_examples=200, deadline=None)
 @given(turn=st.floats(-math.pi, math.pi) | st.sampled_from([0.0, math.pi / 2, math.pi,
                                                            -math.pi / 2]),
        offset=st.floats(-1.5, 1.5), beams=st.sampled_from([360, 181, 40, 7]),
