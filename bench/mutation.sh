@@ -15,9 +15,9 @@
 # required") and hangs; `--results` here reads the cache without mutmut.
 #
 # Each mutant runs only the tests that reach its line (a line none reaches, the module's whole
-# list): the fastest of them as Python first, then the rest compiled. bench/mutmut_config.py
-# says why; it also skips `cache=True` → `cache=False` in numba decorators (equivalent:
-# caching only).
+# list): the fastest of them as Python first, then the rest compiled (when the Python stage
+# took them all, them again, compiled). bench/mutmut_config.py says why; it also skips
+# `cache=True` → `cache=False` in numba decorators (equivalent: caching only).
 set -euo pipefail
 
 repo=$(cd "$(dirname "$0")/.." && pwd)

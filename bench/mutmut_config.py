@@ -23,8 +23,13 @@ whose meaning numba keeps. Only tests that pass with the JIT off on the unmutate
 coverage run's report) are taken, so none fails for being Python (a test that compares a
 kernel with its compiled self cannot pass so). A failure there is a kill. Then the rest of
 them compiled (``PAFART_MUTATION_COMPILED_ARGS``; all of them if the first stage did not end).
-A mutant that survives both is a survivor: counted conservatively, as a test that passed as
-Python is not run again compiled.
+When the first stage took them all (every test of minimax's lines and of most of metrics'
+is fast as Python), a mutant that survives it runs them again compiled: a kernel's meaning
+under numba is not all Python's (a helper's @njit removed breaks the kernel calling it; a
+variable typed None, then bool; an index past the end, under NUMBA_BOUNDSCHECK), and a
+mutant no compiled test ever ran could not be called a survivor. A mutant that survives both
+is a survivor: counted conservatively where both stages ran, as a test that passed as Python
+is not run again compiled.
 
 One kind of mutant is skipped, not run: ``cache=True`` → ``cache=False`` in a numba decorator.
 numba's on-disk cache changes when a kernel is compiled, not what it computes (equivalent by
@@ -163,7 +168,7 @@ def pre_mutation(context) -> None:
         context.config.test_command = context.config._default_test_command
         return
     python = _python_stage(tests, table.get("python", {}))
-    compiled = [test for test in tests if test not in python]
+    compiled = [test for test in tests if test not in python] or python
     for variable, chosen in (("PAFART_MUTATION_ARGS", tests),
                              ("PAFART_MUTATION_PYTHON_ARGS", python),
                              ("PAFART_MUTATION_COMPILED_ARGS", compiled)):

@@ -135,16 +135,14 @@ def minimax_costs_arrays(index_of, ptr, neighbours, centres, triples, goal, unit
                 slot[r] = q
                 recorded[q + 1] += 1
                 break
-    out_ptr = np.empty(m + 1, dtype=np.int64)
-    out_ptr[0] = 0
+    out_ptr = np.zeros(m + 1, dtype=np.int64)
     for q in range(m):
         out_ptr[q + 1] = out_ptr[q] + max(recorded[q + 1], 1)
     outs = np.empty(out_ptr[m], dtype=np.int64)
     fill = out_ptr[:-1].copy()
     for q in range(m):
-        if recorded[q + 1] == 0:
-            outs[fill[q]] = neighbours[q]
-            fill[q] += 1
+        if recorded[q + 1] == 0:  # its one outcome, and no record will come to its slot
+            outs[out_ptr[q]] = neighbours[q]
     for r in range(triples.shape[0]):
         q = slot[r]
         if q >= 0:
