@@ -191,8 +191,12 @@ for module in "${modules[@]}"; do
     # when mutants survive; the table below says how many.
     pytest="timeout -k 5 ${limit[$module]} $venv/bin/python mutmut_forkserver.py run $work/compiled.sock -o addopts= -x -q -p no:cacheprovider"
     # The selected tests (pre_mutation): the fastest as Python, a failure there a kill, then
-    # the rest compiled (all of them if the Python stage did not end, e.g. timed out). Each
-    # stage's end and seconds go to $work/stages.log (to weigh PYTHON_BUDGET by).
+    # the rest compiled (all of them if the Python stage did not end). A Python stage that
+    # timed out (mostly a loop that no longer ends: `at -= 1` made `at = 1`) runs its tests
+    # compiled first, in 150 s: they took at most PYTHON_BUDGET as Python, so a second
+    # timeout is the loop again, a kill, in 240 s where the whole list's limit took 490 (and
+    # mutmut's own limit, which marks no kill, often came first). Each stage's end and
+    # seconds go to $work/stages.log (to weigh PYTHON_BUDGET by).
     cat > "$work/selected.sh" <<EOF
 start=\$SECONDS
 rest=$tree/.mutant-compiled-tests
@@ -203,7 +207,19 @@ if [[ -s $tree/.mutant-python-tests ]]; then
     status=\$?
     echo "$module python \$status \$((SECONDS - start))" >> $work/stages.log
     [[ \$status == 1 ]] && exit 1
-    [[ \$status == 0 ]] || rest=$tree/.mutant-tests
+    if [[ \$status == 124 ]]; then
+        timeout -k 5 150 $venv/bin/python mutmut_forkserver.py run $work/compiled.sock \\
+            -o addopts= -x -q -p no:cacheprovider @$tree/.mutant-python-tests
+        status=\$?
+        echo "$module compiled-after-timeout \$status \$((SECONDS - start))" >> $work/stages.log
+        case \$status in
+            0) ! cmp -s \$rest $tree/.mutant-python-tests || exit 0 ;;  # run compiled already
+            4|5) exit 2 ;;
+            *) exit 1 ;;
+        esac
+    elif [[ \$status != 0 ]]; then
+        rest=$tree/.mutant-tests
+    fi
 fi
 [[ -s \$rest ]] || exit 0
 $pytest @\$rest
