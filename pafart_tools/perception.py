@@ -309,10 +309,10 @@ def _footprint_passes(centre, width, near, margin, angles, ranges, half_step, ox
     outside), within half a beam spacing of that beam: so Q's farthest corner is no nearer
     than ``_footprint_near`` of the beam, and the beam returns beyond that plus the margin.
     """
-    n = angles.shape[0]  # two at least: a scan of one beam has no sector to analyse
+    # Two beams at least, at increasing angles: a scan of one beam or of one angle has no
+    # sector to analyse, and removal_decisions reads a scan counter-clockwise.
+    n = angles.shape[0]
     step = (angles[n - 1] - angles[0]) / (n - 1)
-    if step <= 0:
-        return True
     full = step * n >= 2 * np.pi - 1e-4  # angles are float32 in the log
     middle = 0.5 * (angles[0] + angles[n - 1])
     rel = (centre - middle + np.pi) % (2 * np.pi) - np.pi + middle - angles[0]

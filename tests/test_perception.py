@@ -627,6 +627,35 @@ def test_a_far_in_any_beams_footprint_is_decided_as_by_the_full_analysis(
                                                                             params)
 
 
+@settings(max_examples=100, deadline=None)
+@given(beams=st.sampled_from([8, 36, 360]), centre=st.floats(0.5, 1.0),
+       half_width=st.floats(0.5, 3.0), distance=st.floats(0.3, 3.0),
+       heading=st.floats(-math.pi, math.pi), first_free=st.booleans())
+@example(beams=360, centre=0.625, half_width=2.0, distance=2.0, heading=0.0, first_free=False)
+def test_a_far_across_the_seam_of_a_full_circle_is_decided_as_by_the_full_analysis(
+        beams: int, centre: float, half_width: float, distance: float, heading: float,
+        first_free: bool) -> None:
+    """On a full circle the last beam and the first are neighbours: a FAR centred in the gap
+    between them, nearer the first (``centre`` of the gap past the last beam), wide enough to
+    reach back into the last beam's footprint (``half_width`` in beam spacings), with only
+    the last beam free (or the first too). The footprint window must wrap round the seam to
+    find the last beam; one that does not (``full`` false) keeps the FAR."""
+    step = 2 * math.pi / beams
+    ranges = np.full(beams, 0.1)
+    ranges[-1] = np.inf
+    if first_free:
+        ranges[0] = np.inf
+    scan = Scan(0, ranges, -math.pi, step, 0.0, 4.0, "laser")
+    direction = heading - math.pi + (beams - 1 + centre) * step
+    middle = distance * np.array([math.cos(direction), math.sin(direction)])
+    size = distance * math.tan(half_width * step / 2)
+    rects = np.array([[*(middle - size), *(middle + size)]])
+    sensor = Pose2D(0.0, 0.0, heading)
+    params = dataclasses.replace(PARAMS, perceptual_range=4.0)
+    assert _decisions(rects, scan, sensor, params) == _unfiltered_decisions(rects, scan, sensor,
+                                                                            params)
+
+
 @pytest.mark.parametrize("along_x", [True, False])
 @pytest.mark.parametrize("shift", [0.0, 0.9, -1.3])
 def test_a_long_far_whose_middle_is_out_of_range_and_one_end_in_it_is_decided(
