@@ -656,6 +656,37 @@ def test_a_far_across_the_seam_of_a_full_circle_is_decided_as_by_the_full_analys
                                                                             params)
 
 
+@settings(max_examples=100, deadline=None)
+@given(beams=st.sampled_from([7, 36, 181, 330]), spacing_deg=st.floats(0.25, 1.0),
+       centre=st.floats(-1.0, -0.05), half_width=st.floats(0.3, 2.0),
+       distance=st.floats(0.3, 3.0), heading=st.floats(-math.pi, math.pi),
+       others_free=st.booleans())
+@example(beams=330, spacing_deg=1.0, centre=-0.3, half_width=1.5, distance=2.0, heading=0.0,
+         others_free=True)
+@example(beams=7, spacing_deg=1.0, centre=-0.3, half_width=0.6, distance=2.0, heading=0.0,
+         others_free=False)
+def test_a_far_across_the_first_edge_of_a_partial_aperture_is_decided_as_by_the_full_analysis(
+        beams: int, spacing_deg: float, centre: float, half_width: float, distance: float,
+        heading: float, others_free: bool) -> None:
+    """A FAR centred just before a partial scan's first beam (``centre`` beam spacings), wide
+    enough to reach over it, the first beam free: the part inside the first sector is seen.
+    A partial aperture has no seam; a window that wraps round one (a scan taken for a full
+    circle: any aperture over 2/π rad, or within a radian of 2π, in the two mutants this
+    kills) looks for that beam at the far end of the scan and keeps the FAR."""
+    step = math.radians(spacing_deg) * (7.0 if beams == 7 else 1.0)
+    ranges = np.full(beams, np.inf if others_free else 0.1)
+    ranges[0] = np.inf
+    scan = Scan(0, ranges, -step * (beams - 1) / 2, step, 0.0, 4.0, "laser")
+    direction = heading + scan.angle_min + centre * step
+    middle = distance * np.array([math.cos(direction), math.sin(direction)])
+    size = distance * math.tan(half_width * step)
+    rects = np.array([[*(middle - size), *(middle + size)]])
+    sensor = Pose2D(0.0, 0.0, heading)
+    params = dataclasses.replace(PARAMS, perceptual_range=4.0)
+    assert _decisions(rects, scan, sensor, params) == _unfiltered_decisions(rects, scan, sensor,
+                                                                            params)
+
+
 @pytest.mark.parametrize("along_x", [True, False])
 @pytest.mark.parametrize("shift", [0.0, 0.9, -1.3])
 def test_a_long_far_whose_middle_is_out_of_range_and_one_end_in_it_is_decided(
