@@ -192,16 +192,17 @@ for module in "${modules[@]}"; do
     pytest="timeout -k 5 ${limit[$module]} $venv/bin/python mutmut_forkserver.py run $work/compiled.sock -o addopts= -x -q -p no:cacheprovider"
     # The selected tests (pre_mutation): the fastest as Python, a failure there a kill, then
     # the rest compiled (all of them if the Python stage did not end). A Python stage that
-    # timed out (mostly a loop that no longer ends: `at -= 1` made `at = 1`) runs its tests
-    # compiled first, in 150 s: they took at most PYTHON_BUDGET as Python, so a second
-    # timeout is the loop again, a kill, in 240 s where the whole list's limit took 490 (and
-    # mutmut's own limit, which marks no kill, often came first). Each stage's end and
+    # timed out (mostly a loop that no longer ends: `at -= 1` made `at = 1`; its limit is 15 s
+    # plus 3× its tests' measured time, at most 90) runs its tests compiled first, in 150 s:
+    # they took at most PYTHON_BUDGET as Python, so a second timeout is the loop again, a
+    # kill, in ~170 s where the whole list's limit took 490 (and mutmut's own limit, which
+    # marks no kill, often came first). Each stage's end and
     # seconds go to $work/stages.log (to weigh PYTHON_BUDGET by).
     cat > "$work/selected.sh" <<EOF
 start=\$SECONDS
 rest=$tree/.mutant-compiled-tests
 if [[ -s $tree/.mutant-python-tests ]]; then
-    timeout -k 5 90 $venv/bin/python mutmut_forkserver.py run $work/python.sock -o addopts= -x -q \\
+    timeout -k 5 \$(cat $tree/.mutant-python-tests.limit) $venv/bin/python mutmut_forkserver.py run $work/python.sock -o addopts= -x -q \\
         -p no:cacheprovider -p mutmut_config -W 'ignore:overflow encountered:RuntimeWarning' \\
         @$tree/.mutant-python-tests
     status=\$?

@@ -67,6 +67,7 @@ def _statement_lines(source: str) -> dict[int, int]:
 
 
 PYTHON_BUDGET = 60.0  # s of the coverage run's (JIT off) test time per mutant's Python stage
+PYTHON_LIMIT, PYTHON_SLACK = 90.0, 15.0  # s: the Python stage's limit, at most 90 s
 
 
 def _durations(junit: Path) -> tuple[dict[str, float], set[str]]:
@@ -173,6 +174,11 @@ def pre_mutation(context) -> None:
                              ("PAFART_MUTATION_PYTHON_ARGS", python),
                              ("PAFART_MUTATION_COMPILED_ARGS", compiled)):
         Path(os.environ[variable]).write_text("".join(f"{test}\n" for test in chosen))
+    # The Python stage's limit, from its tests' times with coverage on (a plain run takes
+    # about half): a loop that no longer ends stops in seconds, not at the 90 s cap.
+    measured = sum(table.get("python", {})[test] for test in python)
+    Path(os.environ["PAFART_MUTATION_PYTHON_ARGS"] + ".limit").write_text(
+        f"{min(PYTHON_LIMIT, PYTHON_SLACK + 3 * measured):.0f}\n")
     context.config.test_command = os.environ["PAFART_MUTATION_SELECTED_RUNNER"]
 
 
