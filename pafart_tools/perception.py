@@ -321,15 +321,21 @@ def _footprint_passes(centre, width, near, margin, angles, ranges, half_step, ox
     lo = int(np.floor((rel - width - half_step) / step)) - 1
     hi = int(np.ceil((rel + width + half_step) / step)) + 1
     if full:
-        hi = min(hi, lo + n - 1)
+        windows = ((lo, min(hi, lo + n - 1)), (0, -1))
     else:
-        lo, hi = max(lo, 0), min(hi, n - 1)
-    for k in range(lo, hi + 1):
-        r = ranges[k % n]
-        if r > near + margin:  # the nearest point of the FAR bounds every beam's from below
-            bound = _footprint_near(ox, oy, directions[k % n], edges, x0, y0, x1, y1, near)
-            if r > bound + margin - 1e-9 * (1.0 + bound):
-                return True
+        # A partial aperture leaves a gap behind it, and a FAR across the gap lies at ``rel``
+        # on one side of it and 2π away on the other: the beams of both sides are looked at.
+        other = rel + 2 * np.pi if rel < middle - angles[0] else rel - 2 * np.pi
+        windows = ((max(lo, 0), min(hi, n - 1)),
+                   (max(int(np.floor((other - width - half_step) / step)) - 1, 0),
+                    min(int(np.ceil((other + width + half_step) / step)) + 1, n - 1)))
+    for first, last in windows:
+        for k in range(first, last + 1):
+            r = ranges[k % n]
+            if r > near + margin:  # the FAR's nearest point bounds every beam's from below
+                bound = _footprint_near(ox, oy, directions[k % n], edges, x0, y0, x1, y1, near)
+                if r > bound + margin - 1e-9 * (1.0 + bound):
+                    return True
     return False
 
 

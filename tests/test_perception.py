@@ -687,6 +687,37 @@ def test_a_far_across_the_first_edge_of_a_partial_aperture_is_decided_as_by_the_
                                                                             params)
 
 
+@settings(max_examples=150, deadline=None)
+@given(beams=st.sampled_from([12, 36, 180, 357]), gap=st.floats(1.05, 6.0),
+       where=st.floats(0.0, 1.0), half_width=st.floats(0.3, 4.0), distance=st.floats(0.3, 3.0),
+       heading=st.floats(-math.pi, math.pi), free=st.sampled_from(["first", "last", "both"]))
+@example(beams=12, gap=1.25, where=0.25, half_width=1.0, distance=1.0, heading=1.125,
+         free="first")
+def test_a_far_across_the_gap_behind_a_partial_aperture_is_decided_as_by_the_full_analysis(
+        beams: int, gap: float, where: float, half_width: float, distance: float,
+        heading: float, free: str) -> None:
+    """A scan that is not a full circle leaves a gap (``gap`` beam spacings) between its last
+    beam and its first. A FAR centred in the gap (``where`` across it), wide enough to reach
+    into the last or the first beam's footprint, only those beams free: the footprint
+    window must look at the beams on both sides of the gap. The example, a 12-beam laser
+    with a gap of 1.25 spacings, was kept by a window that looked at one side only."""
+    step = 2 * math.pi / (beams - 1 + gap)
+    ranges = np.full(beams, 0.1)
+    if free in ("first", "both"):
+        ranges[0] = np.inf
+    if free in ("last", "both"):
+        ranges[-1] = np.inf
+    scan = Scan(0, ranges, -step * (beams - 1) / 2, step, 0.0, 4.0, "laser")
+    direction = heading + scan.angle_min + (beams - 1 + where * gap) * step
+    middle = distance * np.array([math.cos(direction), math.sin(direction)])
+    size = distance * math.tan(half_width * step)
+    rects = np.array([[*(middle - size), *(middle + size)]])
+    sensor = Pose2D(0.0, 0.0, heading)
+    params = dataclasses.replace(PARAMS, perceptual_range=4.0)
+    assert _decisions(rects, scan, sensor, params) == _unfiltered_decisions(rects, scan, sensor,
+                                                                            params)
+
+
 @pytest.mark.parametrize("along_x", [True, False])
 @pytest.mark.parametrize("shift", [0.0, 0.9, -1.3])
 def test_a_long_far_whose_middle_is_out_of_range_and_one_end_in_it_is_decided(
