@@ -604,18 +604,21 @@ def test_a_far_in_the_edge_of_one_beams_footprint_is_decided_as_by_the_full_anal
 @given(beams=st.sampled_from([3, 4, 5, 7, 12, 36, 360]), full=st.booleans(),
        aperture=st.floats(0.3, 6.2), heading=st.floats(-math.pi, math.pi),
        beam=st.floats(0.0, 1.0), edge=st.floats(-0.6, 0.6), distance=st.floats(0.2, 3.9),
-       size=st.floats(1e-4, 0.3), seed=st.integers(0, 2**16))
+       size=st.floats(1e-4, 0.3), seed=st.integers(0, 2**16),
+       start=st.floats(-math.pi, math.pi) | st.just(None))
 def test_a_far_in_any_beams_footprint_is_decided_as_by_the_full_analysis(
         beams: int, full: bool, aperture: float, heading: float, beam: float, edge: float,
-        distance: float, size: float, seed: int) -> None:
+        distance: float, size: float, seed: int, start: float | None) -> None:
     """One FAR in the footprint of any beam, the first and the last included, anywhere across
     it and a little past its edges (``edge``, in beam spacings), on full circles and partial
-    apertures, with about half the beams returning short of the range: the footprint window
-    (its beam step, its wrap on a full circle) never keeps what the full analysis changes.
-    Run at 3,000 examples against the window's step mutants (reports/mutation/answers.csv)."""
+    apertures, symmetric about the heading or starting anywhere (``start``: many 360° lidars
+    send 0..2π, a laser may look sideways), with about half the beams returning short of the
+    range: the footprint window (its beam step, its wrap on a full circle) never keeps what
+    the full analysis changes. Run at 3,000 examples against the window's step mutants
+    (reports/mutation/answers.csv)."""
     rng = np.random.default_rng(seed)
     step = 2 * math.pi / beams if full else aperture / (beams - 1)
-    angle_min = -math.pi if full else -aperture / 2
+    angle_min = start if start is not None else -math.pi if full else -aperture / 2
     ranges = np.where(rng.random(beams) < 0.5, rng.uniform(0.05, 4.0, beams), np.inf)
     scan = Scan(0, ranges, angle_min, step, 0.0, 4.0, "laser")
     direction = heading + angle_min + (round(beam * (beams - 1)) + edge) * step
