@@ -133,6 +133,28 @@ def test_phantoms_are_fars_far_from_everything() -> None:
     assert phantom_count(fars, obstacles, bounds, 0.05) == 1
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), tol=st.floats(0.0, 0.4))
+def test_phantoms_equal_a_shapely_reference(seed: int, tol: float) -> None:
+    """phantom_count on random FARs of every aspect (thin, wide, tall) inside bounds whose
+    sides all differ, against shapely's distances: a FAR is a phantom when it is farther than
+    tol from every obstacle and from the bounds' ring."""
+    import shapely
+
+    rng = np.random.default_rng(seed)
+    bounds = (0.3, -0.2, 6.1, 4.9)
+    corner = rng.uniform((0.3, -0.2), (5.0, 4.0), (40, 2))
+    sides = rng.uniform(0, 1.0, (40, 2)) ** rng.choice([1, 4], (40, 2))  # often thin
+    fars = np.column_stack([corner, np.minimum(corner + sides, (6.1, 4.9))])
+    corner = rng.uniform((0.3, -0.2), (5.0, 4.0), (4, 2))
+    obstacles = np.column_stack([corner, corner + rng.uniform(0.05, 1.0, (4, 2))])
+    ring = shapely.box(*bounds).exterior
+    expected = sum(
+        ring.distance(far) > tol and all(shapely.box(*o).distance(far) > tol for o in obstacles)
+        for far in shapely.box(*fars.T))
+    assert phantom_count(fars, obstacles, bounds, tol) == expected
+
+
 def test_ground_truth_files_points_by_surface_and_forgets_readded_ids() -> None:
     truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
     truth.apply(WorldUpdate(0, {"box": (2.0, 1.5, 3.0, 3.5)}, ()))

@@ -141,19 +141,23 @@ def test_summary_equals_shapely_on_the_final_map(paper_runs, model: str) -> None
                         abs_tol=1e-12)
 
 
-@pytest.mark.parametrize("bounds", [(0.2, -0.1, 7.2, 7.0), (-0.1, 0.2, 7.0, 7.2)])
+@pytest.mark.parametrize("bounds", [(0.2, -0.1, 7.2, 7.0), (-0.1, 0.2, 7.0, 7.2),
+                                    (-3.6, 0.2, 3.4, 7.2), (0.2, -3.6, 7.2, 3.4),
+                                    (0.2, -0.1, 7.2, 1.0)])
 @pytest.mark.parametrize("lattice", [False, True])
 def test_sweep_area_equals_shapely(lattice: bool, bounds: tuple) -> None:
     """Random boxes, and boxes on a 0.1 m lattice (shared edges, repeats, empty boxes), in
     bounds whose four sides all differ, either way round, with boxes past every side
-    (clipping one side by another's value shows)."""
+    (clipping one side by another's value shows); bounds across an axis (a size taken from
+    x1 + x0 would be about 0), and bounds 1.1 m across with gaps up to half of it (the
+    early return for a band that leaves nothing inside must not come sooner)."""
     rng = np.random.default_rng(3)
     for _ in range(30):
         corner = rng.uniform(-0.7, 7.4, (50, 2))
         fars = np.column_stack([corner, corner + rng.uniform(0, 0.6, (50, 2))])
         corner = rng.uniform(0, 6, (5, 2))
         obstacles = np.column_stack([corner, corner + rng.uniform(0.1, 1.5, (5, 2))])
-        g = float(rng.uniform(0, 0.4))
+        g = float(rng.uniform(0, 0.4 if bounds[3] - bounds[1] > 2 else 0.55))
         if lattice:
             fars, obstacles, g = np.round(fars, 1), np.round(obstacles, 1), round(g, 1)
             fars = np.concatenate([fars, fars[:5]])
