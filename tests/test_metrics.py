@@ -133,6 +133,18 @@ def test_phantoms_are_fars_far_from_everything() -> None:
     assert phantom_count(fars, obstacles, bounds, 0.05) == 1
 
 
+def test_a_far_exactly_tol_from_a_wall_or_an_obstacle_is_no_phantom() -> None:
+    """Distances of exactly tol count as near (the docs: "farther than tol" is a phantom),
+    to a wall and to an obstacle alike; a hair farther is a phantom. Binary-exact numbers."""
+    bounds, obstacles, tol = (0.0, 0.0, 8.0, 8.0), np.array([[4.0, 4.0, 5.0, 5.0]]), 0.25
+    walls = np.array([[0.25, 2.0, 1.0, 3.0], [2.0, 0.25, 3.0, 1.0], [7.0, 2.0, 7.75, 3.0],
+                      [2.0, 7.0, 3.0, 7.75]])
+    beside = np.array([[5.25, 4.5, 6.0, 4.75], [4.5, 5.25, 4.75, 6.0], [3.0, 4.5, 3.75, 4.75]])
+    for fars in (walls, beside):
+        assert phantom_count(fars, obstacles, bounds, tol) == 0
+        assert phantom_count(fars, obstacles, bounds, np.nextafter(tol, 0)) == len(fars)
+
+
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), tol=st.floats(0.0, 0.4))
 def test_phantoms_equal_a_shapely_reference(seed: int, tol: float) -> None:
