@@ -182,9 +182,10 @@ for module in "${modules[@]}"; do
     echo "== mutmut on ${source[$module]} (tests: ${tests[$module]})"
     # mutmut 2 counts only exit status 1 as killed: a mutant that crashes the tests (a numba
     # kernel handed garbage segfaults) or breaks their collection (2) would "survive", so the
-    # runner turns every failure into 1 (but pytest's 4 and 5, a usage error or no test
-    # found: a stale selection, which selected.sh reports as 2). A mutant that loops forever is stopped by `timeout`
-    # and counts as killed too: mutmut's own timeout kills the shell, not the pytest under it,
+    # runner turns every failure into 1 (pytest's 4 and 5, a selected test not found, run the
+    # module's whole list by file: a stale selection passes it, a module that no longer
+    # imports does not). A mutant that loops forever is stopped by `timeout` and counts as
+    # killed too: mutmut's own timeout kills the shell, not the pytest under it,
     # which then ran on as an orphan holding mutmut's pipe (the run "hung"). `-o addopts=`:
     # one process, as the per-mutant times and limits were measured (addopts asks pytest-xdist
     # for one worker per core; a copy made before it had no xdist). mutmut exits non-zero
@@ -200,6 +201,16 @@ for module in "${modules[@]}"; do
     # seconds go to $work/stages.log (to weigh PYTHON_BUDGET by).
     cat > "$work/selected.sh" <<EOF
 start=\$SECONDS
+# pytest's 4 and 5 (a usage error, no test found): a selected test was not found, because the
+# selection is stale or because its module no longer imports (a mutant that breaks import-time
+# code: \`_CELL_BITS = None\`); the module's whole list by file tells them apart.
+whole() {
+    $pytest ${tests[$module]} > /dev/null 2>&1
+    status=\$?
+    echo "$module whole \$status \$((SECONDS - start))" >> $work/stages.log
+    [[ \$status == 0 ]] && exit 0
+    exit 1
+}
 rest=$tree/.mutant-compiled-tests
 if [[ -s $tree/.mutant-python-tests ]]; then
     timeout -k 5 \$(cat $tree/.mutant-python-tests.limit) $venv/bin/python mutmut_forkserver.py run $work/python.sock -o addopts= -x -q \\
@@ -215,7 +226,7 @@ if [[ -s $tree/.mutant-python-tests ]]; then
         echo "$module compiled-after-timeout \$status \$((SECONDS - start))" >> $work/stages.log
         case \$status in
             0) ! cmp -s \$rest $tree/.mutant-python-tests || exit 0 ;;  # run compiled already
-            4|5) exit 2 ;;
+            4|5) whole ;;
             *) exit 1 ;;
         esac
     elif [[ \$status != 0 ]]; then
@@ -228,7 +239,7 @@ status=\$?
 echo "$module compiled \$status \$((SECONDS - start))" >> $work/stages.log
 case \$status in
     0) exit 0 ;;
-    4|5) exit 2 ;;  # pytest's usage error, no test found: the selection is stale, not a kill
+    4|5) whole ;;
     *) exit 1 ;;
 esac
 EOF

@@ -696,14 +696,17 @@ def test_a_far_across_the_first_edge_of_a_partial_aperture_is_decided_as_by_the_
        heading=st.floats(-math.pi, math.pi), free=st.sampled_from(["first", "last", "both"]))
 @example(beams=12, gap=1.25, where=0.25, half_width=1.0, distance=1.0, heading=1.125,
          free="first")
+@example(beams=12, gap=1.25, where=0.75, half_width=1.0, distance=1.0, heading=-1.125,
+         free="last")
 def test_a_far_across_the_gap_behind_a_partial_aperture_is_decided_as_by_the_full_analysis(
         beams: int, gap: float, where: float, half_width: float, distance: float,
         heading: float, free: str) -> None:
     """A scan that is not a full circle leaves a gap (``gap`` beam spacings) between its last
     beam and its first. A FAR centred in the gap (``where`` across it), wide enough to reach
     into the last or the first beam's footprint, only those beams free: the footprint
-    window must look at the beams on both sides of the gap. The example, a 12-beam laser
-    with a gap of 1.25 spacings, was kept by a window that looked at one side only."""
+    window must look at the beams on both sides of the gap. The first example, a 12-beam
+    laser with a gap of 1.25 spacings, was kept by a window that looked at one side only;
+    the second is its mirror (the FAR nearer the first beam, only the last one free)."""
     step = 2 * math.pi / (beams - 1 + gap)
     ranges = np.full(beams, 0.1)
     if free in ("first", "both"):
