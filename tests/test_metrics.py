@@ -180,6 +180,32 @@ def test_ground_truth_files_points_by_surface_and_forgets_readded_ids() -> None:
     assert len(truth.surface_points("present")) == 0 == len(truth.surface_points("removed"))
 
 
+def test_surface_points_are_the_returns_cells_in_a_world_of_negative_coordinates() -> None:
+    """Each observed return is filed as its cell (round(p / quantum)) and given back as that
+    cell's point exactly, in a world lying wholly at negative x and y (cells below zero are
+    offset into the key's unsigned field, and every bit of both fields is kept)."""
+    from pafart_tools.geometry import cast_rays
+
+    bounds = (-9.3, -7.1, -2.2, -0.4)
+    truth = GroundTruth(bounds)
+    truth.apply(WorldUpdate(0, {"box": (-6.0, -5.0, -5.1, -3.3)}, ()))
+    sensor = Pose2D(-3.7, -2.9, 0.4)
+    scan = Scan(0, np.zeros(360), -math.pi, 2 * math.pi / 360, 0.0, 8.0, "laser")
+    scan = scan._replace(ranges_m=cast_rays(
+        np.array([[sensor.x, sensor.y]]), sensor.theta + scan.angles_rad[None, :],
+        np.array([truth.present["box"]]), bounds, 8.0)[0])
+    truth.observe(scan, sensor)
+    hit = np.isfinite(scan.ranges_m)
+    angles = sensor.theta + scan.angles_rad[hit]
+    points = np.column_stack([sensor.x + scan.ranges_m[hit] * np.cos(angles),
+                              sensor.y + scan.ranges_m[hit] * np.sin(angles)])
+    cells = np.unique(np.round(points / truth.quantum), axis=0)
+    got = np.unique(np.round(truth.surface_points("present") / truth.quantum), axis=0)
+    assert len(cells) > 300 and np.array_equal(got, cells)
+    assert np.array_equal(np.sort(truth.surface_points("present"), axis=0),
+                          np.sort(cells * truth.quantum, axis=0))
+
+
 @pytest.mark.parametrize("oid", ["__walls__", "", "walls", "0"])
 def test_an_obstacle_of_any_id_is_not_the_walls(oid: str) -> None:
     """The walls' surface label is no id a log can name: an obstacle called like it (the
