@@ -196,9 +196,9 @@ for module in "${modules[@]}"; do
     # timed out (mostly a loop that no longer ends: `at -= 1` made `at = 1`; its limit is 15 s
     # plus 3× its tests' measured time, at most 90) runs its tests compiled first, in 150 s:
     # they took at most PYTHON_BUDGET as Python, so a second timeout is the loop again, a
-    # kill, in ~170 s where the whole list's limit took 490 (and mutmut's own limit, which
-    # marks no kill, often came first). Each stage's end and
-    # seconds go to $work/stages.log (to weigh PYTHON_BUDGET by).
+    # kill, in at most 240 s where the whole list's limit took 490 (and mutmut's own limit,
+    # which marks no kill, often came first). Each stage's end and seconds go to
+    # $work/stages.log (to weigh PYTHON_BUDGET by).
     cat > "$work/selected.sh" <<EOF
 start=\$SECONDS
 # pytest's 4 and 5 (a usage error, no test found): a selected test was not found, because the

@@ -461,6 +461,13 @@ def _decisions(rects, scan, sensor, params) -> list:
             for d in removal_decisions(rects, scan, sensor, params)]
 
 
+def _assert_decided_as_by_the_full_analysis(rects, scan, sensor, params=None) -> None:
+    """``removal_decisions`` equals the full analysis bit for bit (default: a 4 m laser)."""
+    params = params or dataclasses.replace(PARAMS, perceptual_range=4.0)
+    assert _decisions(rects, scan, sensor, params) == _unfiltered_decisions(rects, scan, sensor,
+                                                                            params)
+
+
 @settings(max_examples=100, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), beams=st.sampled_from([360, 181, 40, 7]),
        clockwise=st.booleans())
@@ -539,9 +546,7 @@ def test_coarse_scans_and_wide_sectors_keep_exactly_what_the_full_analysis_keeps
         angle, reach = heading + direction * aperture, 4.0 * distance
         cx, cy = sensor.x + reach * math.cos(angle), sensor.y + reach * math.sin(angle)
         rects.append((cx - size, cy - size, cx + size, cy + size))
-    rects = np.array(rects)
-    assert _decisions(rects, scan, sensor, params) == _unfiltered_decisions(rects, scan, sensor,
-                                                                            params)
+    _assert_decided_as_by_the_full_analysis(np.array(rects), scan, sensor, params)
 
 
 @settings(max_examples=200, deadline=None)
@@ -624,10 +629,7 @@ def test_a_far_in_any_beams_footprint_is_decided_as_by_the_full_analysis(
     direction = heading + angle_min + (round(beam * (beams - 1)) + edge) * step
     centre = distance * np.array([math.cos(direction), math.sin(direction)])
     rects = np.array([[*(centre - size), *(centre + size)]])
-    sensor = Pose2D(0.0, 0.0, heading)
-    params = dataclasses.replace(PARAMS, perceptual_range=4.0)
-    assert _decisions(rects, scan, sensor, params) == _unfiltered_decisions(rects, scan, sensor,
-                                                                            params)
+    _assert_decided_as_by_the_full_analysis(rects, scan, Pose2D(0.0, 0.0, heading))
 
 
 @settings(max_examples=100, deadline=None)
@@ -653,10 +655,7 @@ def test_a_far_across_the_seam_of_a_full_circle_is_decided_as_by_the_full_analys
     middle = distance * np.array([math.cos(direction), math.sin(direction)])
     size = distance * math.tan(half_width * step / 2)
     rects = np.array([[*(middle - size), *(middle + size)]])
-    sensor = Pose2D(0.0, 0.0, heading)
-    params = dataclasses.replace(PARAMS, perceptual_range=4.0)
-    assert _decisions(rects, scan, sensor, params) == _unfiltered_decisions(rects, scan, sensor,
-                                                                            params)
+    _assert_decided_as_by_the_full_analysis(rects, scan, Pose2D(0.0, 0.0, heading))
 
 
 @settings(max_examples=100, deadline=None)
@@ -684,10 +683,7 @@ def test_a_far_across_the_first_edge_of_a_partial_aperture_is_decided_as_by_the_
     middle = distance * np.array([math.cos(direction), math.sin(direction)])
     size = distance * math.tan(half_width * step)
     rects = np.array([[*(middle - size), *(middle + size)]])
-    sensor = Pose2D(0.0, 0.0, heading)
-    params = dataclasses.replace(PARAMS, perceptual_range=4.0)
-    assert _decisions(rects, scan, sensor, params) == _unfiltered_decisions(rects, scan, sensor,
-                                                                            params)
+    _assert_decided_as_by_the_full_analysis(rects, scan, Pose2D(0.0, 0.0, heading))
 
 
 @settings(max_examples=150, deadline=None)
@@ -718,10 +714,7 @@ def test_a_far_across_the_gap_behind_a_partial_aperture_is_decided_as_by_the_ful
     middle = distance * np.array([math.cos(direction), math.sin(direction)])
     size = distance * math.tan(half_width * step)
     rects = np.array([[*(middle - size), *(middle + size)]])
-    sensor = Pose2D(0.0, 0.0, heading)
-    params = dataclasses.replace(PARAMS, perceptual_range=4.0)
-    assert _decisions(rects, scan, sensor, params) == _unfiltered_decisions(rects, scan, sensor,
-                                                                            params)
+    _assert_decided_as_by_the_full_analysis(rects, scan, Pose2D(0.0, 0.0, heading))
 
 
 @pytest.mark.parametrize("along_x", [True, False])
