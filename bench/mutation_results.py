@@ -38,6 +38,7 @@ import sys
 import pandas as pd
 
 COLUMNS = ["file", "line", "index", "status", "tests_hash", "commit", "text"]
+ANSWER_KEY = ["file", "function", "occurrence", "text", "index"]  # what an answer is found by
 
 
 def _source_at(repo: str, commit: str, path: str) -> bytes | None:
@@ -173,10 +174,8 @@ def settle(answers: str) -> int:
         "join SourceFile on Line.sourcefile = SourceFile.id "
         "where Mutant.status = 'bad_survived'", db)
     sources = {file: pathlib.Path(file).read_text() for file in rows.file.unique()}
-    where = [function_at(sources[row.file], row.line) for row in rows.itertuples()]
-    rows["function"] = [function for function, _ in where]
-    rows["occurrence"] = [occurrence for _, occurrence in where]
-    settled = rows.merge(known, on=["file", "function", "occurrence", "text", "index"])
+    settled = _placed(rows, [sources[row.file] for row in rows.itertuples()]).merge(
+        known, on=ANSWER_KEY)
     present = hash_of_tests(["tests"])
     with db:
         db.executemany("update Mutant set tested_against_hash = ? where id = ?",
@@ -217,23 +216,28 @@ def function_at(source: str, line: int) -> tuple[str, int]:
     return "", lines[:line].count(text)
 
 
+def _placed(rows: pd.DataFrame, sources: list[str]) -> pd.DataFrame:
+    """``rows`` (a line and its text each) with where each line is (:func:`function_at` in
+    its row's source): the columns an answer is matched on."""
+    where = [function_at(source, line) for source, line in zip(sources, rows.line, strict=True)]
+    return rows.assign(function=[function for function, _ in where],
+                       occurrence=[occurrence for _, occurrence in where])
+
+
 def survivors(results: pd.DataFrame, repo: str, answers: str) -> pd.DataFrame:
     """The mutants of ``results`` (rows as :func:`export` writes them) that no test killed,
     each with its line as mutated and the answer given for it in ``answers`` (file, function,
     occurrence, text, index, answer: why it is equivalent), matched by where the line is
     (:func:`function_at`) and its text so it outlives renumbering."""
-    columns = ["file", "function", "occurrence", "text", "index"]
     left = results[results.status.isin(["bad_survived", "bad_timeout", "ok_suspicious"])].copy()
     known = (pd.read_csv(answers, keep_default_na=False) if pathlib.Path(answers).exists()
-             else pd.DataFrame(columns=[*columns, "answer"]))
+             else pd.DataFrame(columns=[*ANSWER_KEY, "answer"]))
     sources = {(f, c): (_source_at(repo, c, f) or b"").decode()
                for f, c in left[["file", "commit"]].drop_duplicates().itertuples(index=False)}
     left["mutated"] = [_mutated_line(sources[row.file, row.commit], row.file, row.text,
                                      row.index, row.line) for row in left.itertuples()]
-    left["function"], left["occurrence"] = zip(
-        *(function_at(sources[row.file, row.commit], row.line) for row in left.itertuples()),
-        strict=True) if len(left) else ((), ())
-    return left.merge(known, on=columns, how="left").fillna({"answer": ""})
+    left = _placed(left, [sources[row.file, row.commit] for row in left.itertuples()])
+    return left.merge(known, on=ANSWER_KEY, how="left").fillna({"answer": ""})
 
 
 def main(argv: list[str]) -> None:

@@ -200,10 +200,9 @@ def test_surface_points_are_the_returns_cells_in_a_world_of_negative_coordinates
     points = np.column_stack([sensor.x + scan.ranges_m[hit] * np.cos(angles),
                               sensor.y + scan.ranges_m[hit] * np.sin(angles)])
     cells = np.unique(np.round(points / truth.quantum), axis=0)
-    got = np.unique(np.round(truth.surface_points("present") / truth.quantum), axis=0)
-    assert len(cells) > 300 and np.array_equal(got, cells)
-    assert np.array_equal(np.sort(truth.surface_points("present"), axis=0),
-                          np.sort(cells * truth.quantum, axis=0))
+    got = truth.surface_points("present")
+    assert len(cells) > 300 and len(got) == len(cells)
+    assert np.array_equal(np.unique(got, axis=0), cells * truth.quantum)
 
 
 @pytest.mark.parametrize("oid", ["__walls__", "", "walls", "0"])
