@@ -234,7 +234,9 @@ def _phantoms(fars, obstacles, bounds, tol):
 _CELL_BITS = 24
 _CELL_OFFSET = 1 << (_CELL_BITS - 1)
 _CELL_MASK = (1 << _CELL_BITS) - 1
-_EVERY_LABEL = np.ones(1 << 15, dtype=np.bool_)  # for _decode_keys: every surface
+_LABEL_BITS = 63 - 2 * _CELL_BITS  # what a key leaves above its cell: it stays positive
+_LABEL_MAX = (1 << _LABEL_BITS) - 1  # label 0 is the walls'
+_EVERY_LABEL = np.ones(1 << _LABEL_BITS, dtype=np.bool_)  # for _decode_keys: every surface
 
 
 class GroundTruth:
@@ -272,6 +274,9 @@ class GroundTruth:
                 keys = self._keys[: self._n_keys]
                 self._rebuild(keys[(keys >> 2 * _CELL_BITS) != self._labels[oid]])
                 self._near = _Nearness(self.bounds, self.tol, self.quantum)  # its points are gone
+            if oid not in self._labels and len(self._labels) == _LABEL_MAX:
+                raise ValueError(f"more than {_LABEL_MAX} distinct obstacle ids: a surface "
+                                 f"label has {_LABEL_BITS} bits")
             self._labels.setdefault(oid, len(self._labels) + 1)
         self._boxes = np.array(list(self.present.values()), dtype=np.float64).reshape(-1, 4)
         self._box_labels = np.array([self._labels[o] for o in self.present], dtype=np.int64)

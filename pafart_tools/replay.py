@@ -217,7 +217,11 @@ class _Run:
     def feed(self, record: Step | WorldUpdate | Event) -> None:
         if isinstance(record, WorldUpdate):
             self.has_truth = True
-            self.truth.apply(record)
+            try:
+                self.truth.apply(record)
+            except ValueError as exc:
+                raise LogError(f"{self.log_path}: world update at t = "
+                               f"{record.stamp_ns / 1e9:.3f} s: {exc}") from None
             if self.scans:
                 self.evaluate(record.stamp_ns, "world_change")
         elif isinstance(record, Event):

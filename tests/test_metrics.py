@@ -180,6 +180,19 @@ def test_ground_truth_files_points_by_surface_and_forgets_readded_ids() -> None:
     assert len(truth.surface_points("present")) == 0 == len(truth.surface_points("removed"))
 
 
+def test_a_return_is_a_surface_point_only_within_the_documented_tolerance_of_it() -> None:
+    """docs/metrics.md: a return is filed under the surface it lies within tol = 0.05 m of
+    (GroundTruth's default): 0.04 m in front of a face it is, 0.06 m it is not (and the walls
+    are metres away)."""
+    truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
+    truth.apply(WorldUpdate(0, {"box": (2.0, 1.5, 3.0, 3.5)}, ()))
+    for ranges, filed in (([0.96], 1), ([0.94], 0)):
+        scan = Scan(0, np.array(ranges), 0.0, 0.01, 0.0, 4.0, "laser")
+        before = len(truth.surface_points("present"))
+        truth.observe(scan, Pose2D(1.0, 2.5, 0.0))
+        assert len(truth.surface_points("present")) - before == filed
+
+
 def test_surface_points_are_the_returns_cells_in_a_world_of_negative_coordinates() -> None:
     """Each observed return is filed as its cell (round(p / quantum)) and given back as that
     cell's point exactly, in a world lying wholly at negative x and y (cells below zero are
@@ -203,6 +216,19 @@ def test_surface_points_are_the_returns_cells_in_a_world_of_negative_coordinates
     got = truth.surface_points("present")
     assert len(cells) > 300 and len(got) == len(cells)
     assert np.array_equal(np.unique(got, axis=0), cells * truth.quantum)
+
+
+def test_more_obstacle_ids_than_a_surface_label_holds_are_refused() -> None:
+    """A key keeps 15 bits for the label: the 32,767th distinct id is filed, the next is
+    refused (it would turn the key negative and file its points under another surface), and
+    an id added again after its removal needs no new label."""
+    truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
+    ids = {f"o{k}": (1.0, 1.0, 1.1, 1.1) for k in range(2**15 - 1)}
+    truth.apply(WorldUpdate(0, ids, ()))
+    truth.apply(WorldUpdate(1, {}, ("o7",)))
+    truth.apply(WorldUpdate(2, {"o7": (2.0, 2.0, 2.1, 2.1)}, ()))
+    with pytest.raises(ValueError, match="more than 32767 distinct obstacle ids"):
+        truth.apply(WorldUpdate(3, {"one more": (3.0, 3.0, 3.1, 3.1)}, ()))
 
 
 @pytest.mark.parametrize("oid", ["__walls__", "", "walls", "0"])

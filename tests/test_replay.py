@@ -244,7 +244,7 @@ def _bad(tmp_path: Path, smoke_log: Path, kind: str) -> Path:
         path.write_bytes(bytes(raw))
     elif kind == "garbage":
         path.write_bytes(b"this is not a log")
-    elif kind in ("no-laser", "future-version", "nan"):
+    elif kind in ("no-laser", "future-version", "nan", "many-ids"):
         from pafart_tools.logio import LogWriter, open_log
         from pafart_tools.types import Step
 
@@ -266,6 +266,9 @@ def _bad(tmp_path: Path, smoke_log: Path, kind: str) -> Path:
                         ranges[3] = np.nan
                         r = r._replace(laser=r.laser._replace(ranges_m=ranges))
                 writer.write_record(r)
+                if kind == "many-ids" and r is records[0]:  # one more than a label holds
+                    writer.write_record(WorldUpdate(r.stamp_ns, {
+                        f"o{k}": (1.0, 1.0, 1.1, 1.1) for k in range(2**15)}, ()))
         if kind == "future-version":
             _rewrite_version(path)
     return path
@@ -303,6 +306,7 @@ def _rewrite_version(path: Path) -> None:
     ("no-laser", "no laser scans"),
     ("future-version", "log format version '7' is not known"),
     ("nan", "NaN ranges"),
+    ("many-ids", r"many-ids\.mcap: world update at t = .* more than 32767 distinct obstacle ids"),
 ])
 def test_bad_logs_one_line_exit_2_no_bundle(smoke_log: Path, tmp_path: Path, kind: str,
                                             message: str) -> None:
