@@ -218,6 +218,19 @@ def test_surface_points_are_the_returns_cells_in_a_world_of_negative_coordinates
     assert np.array_equal(np.unique(got, axis=0), cells * truth.quantum)
 
 
+def test_returns_seen_before_any_world_update_are_filed_under_the_walls() -> None:
+    """A log's first scan may come before its first world update: its returns on the walls
+    are walls' points (and a later obstacle does not take them)."""
+    truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
+    scan = Scan(0, np.array([4.0, 4.0, np.inf]), -0.01, 0.01, 0.0, 4.5, "laser")
+    truth.observe(scan, Pose2D(1.0, 2.5, 0.0))  # the east wall, 4 m away
+    truth.apply(WorldUpdate(1, {"box": (2.0, 1.5, 3.0, 3.5)}, ()))
+    truth.apply(WorldUpdate(2, {}, ("box",)))
+    assert len(truth.surface_points("removed")) == 0
+    present = truth.surface_points("present")
+    assert len(present) == 2 and np.allclose(present[:, 0], 5.0, atol=0.01)
+
+
 def test_more_obstacle_ids_than_a_surface_label_holds_are_refused() -> None:
     """A key keeps 15 bits for the label: the 32,767th distinct id is filed, the next is
     refused (it would turn the key negative and file its points under another surface), and
