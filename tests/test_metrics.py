@@ -231,6 +231,23 @@ def test_returns_seen_before_any_world_update_are_filed_under_the_walls() -> Non
     assert len(present) == 2 and np.allclose(present[:, 0], 5.0, atol=0.01)
 
 
+def test_each_obstacle_files_its_points_apart_from_the_others_and_the_walls() -> None:
+    """Two obstacles and a wall, each seen by one beam: removing one moves its points alone
+    to "removed" (its label is its own, not another's or the walls')."""
+    truth = GroundTruth((0.0, 0.0, 6.0, 6.0))
+    truth.apply(WorldUpdate(0, {"a": (2.0, 0.5, 3.0, 1.5), "b": (2.0, 4.5, 3.0, 5.5)}, ()))
+    sensor = Pose2D(1.0, 3.0, 0.0)
+    beams = [(-math.atan2(2.0, 1.0), math.hypot(1.0, 2.0)), (0.0, 5.0),
+             (math.atan2(2.0, 1.0), math.hypot(1.0, 2.0))]  # to a, the east wall, to b
+    for angle, r in beams:
+        truth.observe(Scan(0, np.array([r]), angle, 0.01, 0.0, 8.0, "laser"), sensor)
+    truth.apply(WorldUpdate(1, {}, ("b",)))
+    removed, present = truth.surface_points("removed"), truth.surface_points("present")
+    assert np.allclose(removed, [[2.0, 5.0]], atol=0.011)
+    assert len(present) == 2
+    assert np.allclose(present[np.argsort(present[:, 1])], [[2.0, 1.0], [6.0, 3.0]], atol=0.011)
+
+
 def test_more_obstacle_ids_than_a_surface_label_holds_are_refused() -> None:
     """A key keeps 15 bits for the label: the 32,767th distinct id is filed, the next is
     refused (it would turn the key negative and file its points under another surface), and
