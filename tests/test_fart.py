@@ -512,6 +512,52 @@ def test_a_network_at_exactly_full_capacity_still_equals_full_search(rho: float,
         _assert_same(fast, slow)
 
 
+@pytest.mark.parametrize("short", [False, True])
+def test_the_pool_room_kept_for_one_filing_is_enough_when_every_bucket_moves(short: bool) -> None:
+    """The index keeps room for filing one category before each operation (``_room``: its
+    ``most`` cells, each bucket moving to twice the largest capacity). Here a category is filed
+    in 9 full buckets of the largest capacity, all of which move, when the pool's free slots
+    are exactly that room (the filing fits to the last slot: a bucket grown three times would
+    write past the pool) or, ``short``, a filing less (the index is rebuilt first: a smaller
+    room would write past it). The index and the results stay those of the full search."""
+    fast, slow = PAFARTNA(rho=0.99), PAFARTNA(rho=0.99, index=False)
+    point = np.array([0.5, 0.5])  # its reach box covers 3 × 3 cells
+
+    def free() -> int:
+        return len(fast._pool) - int(fast._meta[0])
+
+    def room() -> int:
+        return fast._most * max(2 * int(fast._meta[1]), 4)
+
+    def create(lo, hi) -> None:
+        assert fast.direct_create(lo, hi) == slow.direct_create(lo, hi)
+
+    assert fast._most == 9
+    for _ in range(20):
+        create(point, point)
+    fast._rebuild_index()  # 9 buckets of 20, capacity 40
+    for _ in range(20):
+        create(point, point)  # now full
+    centres = [(c + 0.5) / fast._gx for c in range(1, fast._gx - 1, 3)]
+    far_away = [(x, y) for x in centres for y in centres if max(abs(x - 0.5), abs(y - 0.5)) > 0.08]
+    for x, y in far_away:  # each in 9 cells of its own: 9 new buckets of 4 slots
+        if free() - 36 < room():
+            break
+        create(np.array([x, y]), np.array([x, y]))
+    assert free() == room() == 9 * 2 * 40
+    if short:
+        create(np.array([0.9, 0.1]), np.array([0.9, 0.1]))
+        assert free() < room()
+    create(point, point)  # 9 buckets of 40 move to 80 slots each
+    assert (free() == 0) != short
+    _assert_index(fast)
+    _assert_same(fast, slow)
+    for x in np.random.default_rng(3).uniform(0.45, 0.55, (50, 2)):
+        assert fast.learn(x) == slow.learn(x)
+    _assert_index(fast)
+    _assert_same(fast, slow)
+
+
 @settings(max_examples=300, deadline=None)
 @given(size=st.floats(-5.0, 0.0).map(lambda e: 10.0**e), axes=st.sampled_from([1, 2, 3]))
 @example(size=1 / 1024, axes=2)  # the edge of the 1,024-cell cap
