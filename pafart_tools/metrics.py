@@ -244,14 +244,27 @@ class GroundTruth:
 
     Observed points are kept as unique cells of a ``quantum`` lattice tagged with the surface
     they lie on, so memory is bounded by the obstacles' perimeters, not by the log's length.
-    A cell key packs the surface label (15 bits) and the cell's x and y (24 bits each); keys
-    live in an open-addressing hash set filled by the numba kernel that computes them, beside
-    the dense list of distinct keys in the order they were first seen.
+    A cell key packs the surface label (15 bits) and the cell's x and y (24 bits each, counted
+    from ``_cell_base``, 2²³ cells short of the world's centre, so that a world far from the
+    origin, in UTM coordinates say, is held as exactly as one at it); keys live in an
+    open-addressing hash set filled by the numba kernel that computes them, beside the dense
+    list of distinct keys in the order they were first seen.
     """
 
     def __init__(self, bounds, tol: float = 0.05, quantum: float = 0.01) -> None:
         self.bounds = tuple(float(v) for v in bounds)
         self.tol, self.quantum = float(tol), float(quantum)
+        x0, y0, x1, y1 = self.bounds
+        if max(x1 - x0, y1 - y0) / self.quantum >= _CELL_OFFSET:
+            raise ValueError(f"world bounds {list(self.bounds)} span more than the "
+                             f"{(_CELL_OFFSET - 1) * self.quantum:.0f} m that surface cells of "
+                             f"{self.quantum:g} m hold")
+        centre = ((x0 + x1) / 2, (y0 + y1) / 2)
+        if max(abs(c) for c in centre) / self.quantum >= 2.0**52:
+            raise ValueError(f"world bounds {list(self.bounds)} lie too far from the origin "
+                             f"for surface cells of {self.quantum:g} m")
+        self._cell_base = np.array([round(c / self.quantum) - _CELL_OFFSET for c in centre],
+                                   dtype=np.int64)
         self.present: dict[str, tuple] = {}
         self.removed: dict[str, tuple] = {}
         self._boxes = np.empty((0, 4))
@@ -261,7 +274,7 @@ class GroundTruth:
         self._table = np.full(1 << 12, _EMPTY, dtype=np.int64)
         self._keys = np.empty(1 << 11, dtype=np.int64)
         self._n_keys = 0
-        self._near = _Nearness(self.bounds, self.tol, self.quantum)
+        self._near = _Nearness(self.bounds, self.tol, self.quantum, self._cell_base)
 
     def apply(self, update: WorldUpdate) -> None:
         for oid in update.removed:
@@ -273,7 +286,8 @@ class GroundTruth:
             if oid in self._labels:  # an id used again is a new object: forget the old one
                 keys = self._keys[: self._n_keys]
                 self._rebuild(keys[(keys >> 2 * _CELL_BITS) != self._labels[oid]])
-                self._near = _Nearness(self.bounds, self.tol, self.quantum)  # its points are gone
+                self._near = _Nearness(self.bounds, self.tol, self.quantum,
+                                       self._cell_base)  # its points are gone
             if oid not in self._labels and len(self._labels) == _LABEL_MAX:
                 raise ValueError(f"more than {_LABEL_MAX} distinct obstacle ids: a surface "
                                  f"label has {_LABEL_BITS} bits")
@@ -294,6 +308,7 @@ class GroundTruth:
             np.ascontiguousarray(scan.ranges_m, dtype=np.float64), scan.angle_min,
             scan.angle_increment, scan.range_max, sensor.x, sensor.y, sensor.theta,
             self._boxes, self._box_labels, np.array(self.bounds), self.tol, self.quantum,
+            self._cell_base,
             self._table, self._keys, self._n_keys)
 
     def _rebuild(self, keys: np.ndarray, at_least: int = 0) -> None:
@@ -306,7 +321,8 @@ class GroundTruth:
 
     def surface_points(self, which: str) -> np.ndarray:
         """Observed points of obstacles that still exist (with the walls), or of removed ones."""
-        return _decode_keys(self._keys[: self._n_keys], self._wanted(which), self.quantum)
+        return _decode_keys(self._keys[: self._n_keys], self._wanted(which), self.quantum,
+                            self._cell_base)
 
     def _wanted(self, which: str) -> np.ndarray:
         wanted = np.zeros(len(self._labels) + 1, dtype=np.bool_)
@@ -374,7 +390,7 @@ def _insert_keys(new, table, keys, n):
 
 
 @njit(cache=True)
-def _decode_keys(keys, wanted, quantum):
+def _decode_keys(keys, wanted, quantum, base):
     count = 0
     for k in range(keys.shape[0]):
         count += wanted[keys[k] >> 2 * _CELL_BITS]
@@ -382,15 +398,15 @@ def _decode_keys(keys, wanted, quantum):
     i = 0
     for k in range(keys.shape[0]):
         if wanted[keys[k] >> 2 * _CELL_BITS]:
-            out[i, 0] = (((keys[k] >> _CELL_BITS) & _CELL_MASK) - _CELL_OFFSET) * quantum
-            out[i, 1] = ((keys[k] & _CELL_MASK) - _CELL_OFFSET) * quantum
+            out[i, 0] = (((keys[k] >> _CELL_BITS) & _CELL_MASK) + base[0]) * quantum
+            out[i, 1] = ((keys[k] & _CELL_MASK) + base[1]) * quantum
             i += 1
     return out
 
 
 @njit(cache=True)
 def _observe_keys(ranges, angle_min, increment, range_max, sx, sy, stheta, boxes, labels,
-                  bounds, tol, quantum, table, keys, n):
+                  bounds, tol, quantum, base, table, keys, n):
     for k in range(ranges.shape[0]):
         r = ranges[k]
         if not (np.isfinite(r) and r <= range_max):
@@ -406,8 +422,8 @@ def _observe_keys(ranges, angle_min, increment, range_max, sx, sy, stheta, boxes
             if d < best:
                 best, label = d, labels[b]
         if best <= tol:
-            ix = int(np.round(px / quantum)) + _CELL_OFFSET
-            iy = int(np.round(py / quantum)) + _CELL_OFFSET
+            ix = int(np.round(px / quantum)) - base[0]
+            iy = int(np.round(py / quantum)) - base[1]
             n = _insert((label << (2 * _CELL_BITS)) | ((ix & _CELL_MASK) << _CELL_BITS)
                         | (iy & _CELL_MASK), table, keys, n)
     return n
@@ -423,8 +439,9 @@ class _Nearness:
     and the changed boxes' neighbourhoods. Each test is ``points_near_boxes``' exact one:
     the flags are the ones it gives for all the points (tests/test_metrics.py checks it)."""
 
-    def __init__(self, bounds: tuple[float, ...], tol: float, quantum: float) -> None:
-        self.tol, self.quantum = tol, quantum
+    def __init__(self, bounds: tuple[float, ...], tol: float, quantum: float,
+                 cell_base: np.ndarray) -> None:
+        self.tol, self.quantum, self.cell_base = tol, quantum, cell_base
         x0, y0, x1, y1 = bounds
         self.side = max(4 * tol, 0.25, max(x1 - x0, y1 - y0) / 512)
         self.origin = (x0, y0)
@@ -445,7 +462,8 @@ class _Nearness:
             grown[:known] = self.next[:known]
             self.next = grown
             self.points = np.concatenate([self.points[:known], np.empty((2 * n - known, 2))])
-        self.points[known:n] = _decode_keys(keys[known:], _EVERY_LABEL, self.quantum)
+        self.points[known:n] = _decode_keys(keys[known:], _EVERY_LABEL, self.quantum,
+                                            self.cell_base)
         points = self.points[:n]
         grid = (self.origin[0], self.origin[1], self.side, self.shape[0], self.shape[1])
         _file_points(points, known, self.head, self.next, *grid)

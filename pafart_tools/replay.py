@@ -122,12 +122,16 @@ def replay(
         learner = create_model(model, bounds, settings, mount)
         geometry = _occupancy_geometry(bounds, occupancy_resolution)
         gap = float(meta.get("robot_radius", 0.25)) if gap is None else float(gap)
+        try:
+            truth = GroundTruth(tuple(bounds), tol)
+        except ValueError as exc:
+            raise LogError(f"{log_path}: metadata world_bounds: {exc}") from None
         start_ns, end_ns = log.time_range_ns()
         builder = BundleBuilder(output)
         recorder = None
         try:
             recorder = MapWriter(builder.file("map.mcap"))
-            run = _Run(model, learner, GroundTruth(tuple(bounds), tol), gap, pose, every,
+            run = _Run(model, learner, truth, gap, pose, every,
                        recorder, log_path, mount, plan_eval,
                        None if geometry is None else FreeSpace(geometry), live)
             if live is not None:

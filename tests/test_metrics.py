@@ -193,16 +193,21 @@ def test_a_return_is_a_surface_point_only_within_the_documented_tolerance_of_it(
         assert len(truth.surface_points("present")) - before == filed
 
 
-def test_surface_points_are_the_returns_cells_in_a_world_of_negative_coordinates() -> None:
+@pytest.mark.parametrize("shift", [(0.0, 0.0), (500_000.0, 4_649_776.0), (-2e7, 3e6)])
+def test_surface_points_are_the_returns_cells_in_a_world_of_negative_coordinates(
+        shift: tuple) -> None:
     """Each observed return is filed as its cell (round(p / quantum)) and given back as that
     cell's point exactly, in a world lying wholly at negative x and y (cells below zero are
-    offset into the key's unsigned field, and every bit of both fields is kept)."""
+    offset into the key's unsigned field, and every bit of both fields is kept), and in the
+    same world moved far from the origin, as in UTM coordinates (a key's 24-bit cells once
+    wrapped there: the points came back kilometres away)."""
     from pafart_tools.geometry import cast_rays
 
-    bounds = (-9.3, -7.1, -2.2, -0.4)
+    dx, dy = shift
+    bounds = (-9.3 + dx, -7.1 + dy, -2.2 + dx, -0.4 + dy)
     truth = GroundTruth(bounds)
-    truth.apply(WorldUpdate(0, {"box": (-6.0, -5.0, -5.1, -3.3)}, ()))
-    sensor = Pose2D(-3.7, -2.9, 0.4)
+    truth.apply(WorldUpdate(0, {"box": (-6.0 + dx, -5.0 + dy, -5.1 + dx, -3.3 + dy)}, ()))
+    sensor = Pose2D(-3.7 + dx, -2.9 + dy, 0.4)
     scan = Scan(0, np.zeros(360), -math.pi, 2 * math.pi / 360, 0.0, 8.0, "laser")
     scan = scan._replace(ranges_m=cast_rays(
         np.array([[sensor.x, sensor.y]]), sensor.theta + scan.angles_rad[None, :],
@@ -246,6 +251,15 @@ def test_each_obstacle_files_its_points_apart_from_the_others_and_the_walls() ->
     assert np.allclose(removed, [[2.0, 5.0]], atol=0.011)
     assert len(present) == 2
     assert np.allclose(present[np.argsort(present[:, 1])], [[2.0, 1.0], [6.0, 3.0]], atol=0.011)
+
+
+@pytest.mark.parametrize(("bounds", "message"), [
+    ((0.0, 0.0, 84_000.0, 10.0), "span more than the 83886 m"),
+    ((1e15, 0.0, 1e15 + 10.0, 10.0), "too far from the origin"),
+])
+def test_a_world_its_surface_cells_cannot_hold_is_refused(bounds: tuple, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        GroundTruth(bounds)
 
 
 def test_more_obstacle_ids_than_a_surface_label_holds_are_refused() -> None:

@@ -244,7 +244,7 @@ def _bad(tmp_path: Path, smoke_log: Path, kind: str) -> Path:
         path.write_bytes(bytes(raw))
     elif kind == "garbage":
         path.write_bytes(b"this is not a log")
-    elif kind in ("no-laser", "future-version", "nan", "many-ids"):
+    elif kind in ("no-laser", "future-version", "nan", "many-ids", "wide-world"):
         from pafart_tools.logio import LogWriter, open_log
         from pafart_tools.types import Step
 
@@ -253,6 +253,8 @@ def _bad(tmp_path: Path, smoke_log: Path, kind: str) -> Path:
             meta = {k: v for k, v in log.metadata.items() if k not in ("format_version",
                                                                        "tool_version")}
             records = list(log.records())
+        if kind == "wide-world":  # wider than ground truth's surface cells hold
+            meta["world_bounds"] = [0.0, 0.0, 84_000.0, 10.0]
         writer = LogWriter(path, meta)
         with writer:
             if meta_override:
@@ -307,6 +309,7 @@ def _rewrite_version(path: Path) -> None:
     ("future-version", "log format version '7' is not known"),
     ("nan", "NaN ranges"),
     ("many-ids", r"many-ids\.mcap: world update at t = .* more than 32767 distinct obstacle ids"),
+    ("wide-world", r"wide-world\.mcap: metadata world_bounds: .* span more than the 83886 m"),
 ])
 def test_bad_logs_one_line_exit_2_no_bundle(smoke_log: Path, tmp_path: Path, kind: str,
                                             message: str) -> None:
