@@ -325,6 +325,8 @@ class GroundTruth:
                             self._cell_base)
 
     def _wanted(self, which: str) -> np.ndarray:
+        if which not in ("present", "removed"):
+            raise ValueError(f"which must be 'present' or 'removed', got {which!r}")
         wanted = np.zeros(len(self._labels) + 1, dtype=np.bool_)
         wanted[0] = which == "present"  # the walls never go
         names = self.present if which == "present" else self.removed

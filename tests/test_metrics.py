@@ -253,6 +253,32 @@ def test_each_obstacle_files_its_points_apart_from_the_others_and_the_walls() ->
     assert np.allclose(present[np.argsort(present[:, 1])], [[2.0, 1.0], [6.0, 3.0]], atol=0.011)
 
 
+def test_thousands_of_surface_cells_are_kept_exactly_as_the_set_grows() -> None:
+    """Scans of a 60 m hall from many places file ~9,000 distinct wall cells: the key set
+    grows (its table doubles, the key list is half the table) and keeps each cell once, in the
+    order first seen, decoded back exactly; asking for a third kind of point is refused."""
+    from pafart_tools.geometry import cast_rays
+
+    bounds = (0.0, 0.0, 60.0, 60.0)
+    truth = GroundTruth(bounds)
+    rng = np.random.default_rng(5)
+    scan = Scan(0, np.zeros(360), -math.pi, 2 * math.pi / 360, 0.0, 80.0, "laser")
+    seen = []
+    for x, y, theta in rng.uniform((5, 5, -3), (55, 55, 3), (30, 3)):
+        sensor = Pose2D(x, y, theta)
+        angles = sensor.theta + scan.angles_rad
+        ranges = cast_rays(np.array([[x, y]]), angles[None, :], np.empty((0, 4)), bounds,
+                           80.0)[0]
+        truth.observe(scan._replace(ranges_m=ranges), sensor)
+        points = np.column_stack([x + ranges * np.cos(angles), y + ranges * np.sin(angles)])
+        seen += [tuple(c) for c in np.round(points / truth.quantum).tolist()]
+    cells = np.array(list(dict.fromkeys(seen)))  # distinct, in the order first seen
+    assert len(cells) > 8000
+    assert np.array_equal(truth.surface_points("present"), cells * truth.quantum)
+    with pytest.raises(ValueError, match="'present' or 'removed'"):
+        truth.surface_points("gone")
+
+
 @pytest.mark.parametrize(("bounds", "message"), [
     ((0.0, 0.0, 84_000.0, 10.0), "span more than the 83886 m"),
     ((1e15, 0.0, 1e15 + 10.0, 10.0), "too far from the origin"),
