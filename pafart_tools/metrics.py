@@ -424,10 +424,10 @@ def _observe_keys(ranges, angle_min, increment, range_max, sx, sy, stheta, boxes
             if d < best:
                 best, label = d, labels[b]
         if best <= tol:
-            ix = int(np.round(px / quantum)) - base[0]
-            iy = int(np.round(py / quantum)) - base[1]
-            n = _insert((label << (2 * _CELL_BITS)) | ((ix & _CELL_MASK) << _CELL_BITS)
-                        | (iy & _CELL_MASK), table, keys, n)
+            cx, cy = np.round(px / quantum) - base[0], np.round(py / quantum) - base[1]
+            if 0 <= cx <= _CELL_MASK and 0 <= cy <= _CELL_MASK:  # else off the lattice
+                n = _insert((label << (2 * _CELL_BITS)) | (int(cx) << _CELL_BITS) | int(cy),
+                            table, keys, n)
     return n
 
 

@@ -279,6 +279,16 @@ def test_thousands_of_surface_cells_are_kept_exactly_as_the_set_grows() -> None:
         truth.surface_points("gone")
 
 
+def test_a_return_off_the_surface_lattice_is_not_filed() -> None:
+    """A return outside the world is filed under the walls it lies beyond, but one 10,000 km
+    away (a hostile log: no laser reaches that far) lies off the lattice of cells and is left
+    out, where its cell once wrapped and came back as a point somewhere else."""
+    truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
+    ranges = np.array([4.0, 104.0, 1e7])  # the east wall, 100 m past it, 10,000 km past it
+    truth.observe(Scan(0, ranges, 0.0, 0.0, 0.0, np.inf, "laser"), Pose2D(1.0, 2.5, 0.0))
+    assert np.allclose(truth.surface_points("present"), [[5.0, 2.5], [105.0, 2.5]])
+
+
 @pytest.mark.parametrize(("bounds", "message"), [
     ((0.0, 0.0, 84_000.0, 10.0), "span more than the 83886 m"),
     ((1e15, 0.0, 1e15 + 10.0, 10.0), "too far from the origin"),
