@@ -289,6 +289,16 @@ def test_a_return_off_the_surface_lattice_is_not_filed() -> None:
     assert np.allclose(truth.surface_points("present"), [[5.0, 2.5], [105.0, 2.5]])
 
 
+def test_a_reading_beyond_range_max_is_no_surface_point() -> None:
+    """A no-return that a driver reports as a number past range_max (here 4 m, on the east
+    wall, from a 3 m laser) is no return: it files nothing; one at range_max does."""
+    truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
+    truth.observe(Scan(0, np.array([4.0]), 0.0, 0.01, 0.0, 3.0, "laser"), Pose2D(1.0, 2.5, 0.0))
+    assert len(truth.surface_points("present")) == 0
+    truth.observe(Scan(0, np.array([3.0]), 0.0, 0.01, 0.0, 3.0, "laser"), Pose2D(2.0, 2.5, 0.0))
+    assert np.allclose(truth.surface_points("present"), [[5.0, 2.5]])
+
+
 @pytest.mark.parametrize(("bounds", "message"), [
     ((0.0, 0.0, 84_000.0, 10.0), "span more than the 83886 m"),
     ((1e15, 0.0, 1e15 + 10.0, 10.0), "too far from the origin"),
