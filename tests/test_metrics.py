@@ -289,6 +289,28 @@ def test_a_return_off_the_surface_lattice_is_not_filed() -> None:
     assert np.allclose(truth.surface_points("present"), [[5.0, 2.5], [105.0, 2.5]])
 
 
+def test_returns_on_every_wall_of_a_world_off_the_origin_are_the_walls_points() -> None:
+    """A world whose corners are no zeros, seen by a scan that starts at no symmetric angle:
+    each return on each of the four walls is a walls' point, at its own cell."""
+    from pafart_tools.geometry import cast_rays
+
+    bounds = (2.0, 1.0, 9.0, 6.0)
+    truth = GroundTruth(bounds)
+    sensor = Pose2D(5.5, 3.5, 0.3)
+    scan = Scan(0, np.zeros(8), 0.2, 2 * math.pi / 8, 0.0, 8.0, "laser")
+    angles = sensor.theta + scan.angles_rad
+    ranges = cast_rays(np.array([[sensor.x, sensor.y]]), angles[None, :], np.empty((0, 4)),
+                       bounds, 8.0)[0]
+    truth.observe(scan._replace(ranges_m=ranges), sensor)
+    points = np.column_stack([sensor.x + ranges * np.cos(angles),
+                              sensor.y + ranges * np.sin(angles)])
+    on = [np.isclose(points[:, 0], 2.0), np.isclose(points[:, 1], 1.0),
+          np.isclose(points[:, 0], 9.0), np.isclose(points[:, 1], 6.0)]
+    assert all(wall.any() for wall in on)
+    assert np.array_equal(np.unique(truth.surface_points("present"), axis=0),
+                          np.unique(np.round(points / truth.quantum), axis=0) * truth.quantum)
+
+
 def test_a_reading_beyond_range_max_is_no_surface_point() -> None:
     """A no-return that a driver reports as a number past range_max (here 4 m, on the east
     wall, from a 3 m laser) is no return: it files nothing; one at range_max does."""
