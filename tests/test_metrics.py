@@ -248,9 +248,10 @@ def test_each_obstacle_files_its_points_apart_from_the_others_and_the_walls() ->
         truth.observe(Scan(0, np.array([r]), angle, 0.01, 0.0, 8.0, "laser"), sensor)
     truth.apply(WorldUpdate(1, {}, ("b",)))
     removed, present = truth.surface_points("removed"), truth.surface_points("present")
-    assert np.allclose(removed, [[2.0, 5.0]], atol=0.011)
+    np.testing.assert_allclose(removed, [[2.0, 5.0]], atol=0.011)
     assert len(present) == 2
-    assert np.allclose(present[np.argsort(present[:, 1])], [[2.0, 1.0], [6.0, 3.0]], atol=0.011)
+    np.testing.assert_allclose(present[np.argsort(present[:, 1])], [[2.0, 1.0], [6.0, 3.0]],
+                               atol=0.011)
 
 
 def test_thousands_of_surface_cells_are_kept_exactly_as_the_set_grows() -> None:
@@ -286,7 +287,7 @@ def test_a_return_off_the_surface_lattice_is_not_filed() -> None:
     truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
     ranges = np.array([4.0, 104.0, 1e7])  # the east wall, 100 m past it, 10,000 km past it
     truth.observe(Scan(0, ranges, 0.0, 0.0, 0.0, np.inf, "laser"), Pose2D(1.0, 2.5, 0.0))
-    assert np.allclose(truth.surface_points("present"), [[5.0, 2.5], [105.0, 2.5]])
+    np.testing.assert_allclose(truth.surface_points("present"), [[5.0, 2.5], [105.0, 2.5]])
 
 
 def test_returns_on_every_wall_of_a_world_off_the_origin_are_the_walls_points() -> None:
@@ -311,6 +312,14 @@ def test_returns_on_every_wall_of_a_world_off_the_origin_are_the_walls_points() 
                           np.unique(np.round(points / truth.quantum), axis=0) * truth.quantum)
 
 
+def test_a_return_exactly_tol_from_a_wall_is_its_point() -> None:
+    """"Within tol" includes tol: a return 0.25 m in front of the east wall, with tol 0.25
+    (both exact in binary), is the wall's point."""
+    truth = GroundTruth((0.0, 0.0, 5.0, 5.0), tol=0.25)
+    truth.observe(Scan(0, np.array([3.75]), 0.0, 0.01, 0.0, 8.0, "laser"), Pose2D(1.0, 2.5, 0.0))
+    np.testing.assert_allclose(truth.surface_points("present"), [[4.75, 2.5]])
+
+
 def test_a_reading_beyond_range_max_is_no_surface_point() -> None:
     """A no-return that a driver reports as a number past range_max (here 4 m, on the east
     wall, from a 3 m laser) is no return: it files nothing; one at range_max does."""
@@ -318,7 +327,7 @@ def test_a_reading_beyond_range_max_is_no_surface_point() -> None:
     truth.observe(Scan(0, np.array([4.0]), 0.0, 0.01, 0.0, 3.0, "laser"), Pose2D(1.0, 2.5, 0.0))
     assert len(truth.surface_points("present")) == 0
     truth.observe(Scan(0, np.array([3.0]), 0.0, 0.01, 0.0, 3.0, "laser"), Pose2D(2.0, 2.5, 0.0))
-    assert np.allclose(truth.surface_points("present"), [[5.0, 2.5]])
+    np.testing.assert_allclose(truth.surface_points("present"), [[5.0, 2.5]])
 
 
 @pytest.mark.parametrize(("bounds", "message"), [
