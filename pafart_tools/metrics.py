@@ -277,6 +277,11 @@ class GroundTruth:
         self._near = _Nearness(self.bounds, self.tol, self.quantum, self._cell_base)
 
     def apply(self, update: WorldUpdate) -> None:
+        """Add and remove the update's obstacles; refused, changing nothing, if its new ids
+        would need more surface labels than a key holds."""
+        if len(self._labels) + sum(oid not in self._labels for oid in update.added) > _LABEL_MAX:
+            raise ValueError(f"more than {_LABEL_MAX} distinct obstacle ids: a surface label "
+                             f"has {_LABEL_BITS} bits")
         for oid in update.removed:
             if oid in self.present:
                 self.removed[oid] = self.present.pop(oid)
@@ -288,9 +293,6 @@ class GroundTruth:
                 self._rebuild(keys[(keys >> 2 * _CELL_BITS) != self._labels[oid]])
                 self._near = _Nearness(self.bounds, self.tol, self.quantum,
                                        self._cell_base)  # its points are gone
-            if oid not in self._labels and len(self._labels) == _LABEL_MAX:
-                raise ValueError(f"more than {_LABEL_MAX} distinct obstacle ids: a surface "
-                                 f"label has {_LABEL_BITS} bits")
             self._labels.setdefault(oid, len(self._labels) + 1)
         self._boxes = np.array(list(self.present.values()), dtype=np.float64).reshape(-1, 4)
         self._box_labels = np.array([self._labels[o] for o in self.present], dtype=np.int64)

@@ -341,15 +341,17 @@ def test_a_world_its_surface_cells_cannot_hold_is_refused(bounds: tuple, message
 
 def test_more_obstacle_ids_than_a_surface_label_holds_are_refused() -> None:
     """A key keeps 15 bits for the label: the 32,767th distinct id is filed, the next is
-    refused (it would turn the key negative and file its points under another surface), and
-    an id added again after its removal needs no new label."""
+    refused (it would turn the key negative and file its points under another surface) with
+    the whole of its update, and an id added again after its removal needs no new label."""
     truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
     ids = {f"o{k}": (1.0, 1.0, 1.1, 1.1) for k in range(2**15 - 1)}
     truth.apply(WorldUpdate(0, ids, ()))
     truth.apply(WorldUpdate(1, {}, ("o7",)))
     truth.apply(WorldUpdate(2, {"o7": (2.0, 2.0, 2.1, 2.1)}, ()))
     with pytest.raises(ValueError, match="more than 32767 distinct obstacle ids"):
-        truth.apply(WorldUpdate(3, {"one more": (3.0, 3.0, 3.1, 3.1)}, ()))
+        truth.apply(WorldUpdate(3, {"o8": (3.0, 3.0, 3.1, 3.1), "one more": (3.0, 3.0, 3.1, 3.1)},
+                                ("o9",)))
+    assert "o9" in truth.present and truth.present["o8"] == (1.0, 1.0, 1.1, 1.1)  # unchanged
 
 
 @pytest.mark.parametrize("oid", ["__walls__", "", "walls", "0"])
