@@ -276,7 +276,7 @@ def test_thousands_of_surface_cells_are_kept_exactly_as_the_set_grows() -> None:
     cells = np.array(list(dict.fromkeys(seen)))  # distinct, in the order first seen
     assert len(cells) > 8000
     assert np.array_equal(truth.surface_points("present"), cells * truth.quantum)
-    with pytest.raises(ValueError, match="'present' or 'removed'"):
+    with pytest.raises(ValueError, match=r"^which must be 'present' or 'removed', got 'gone'$"):
         truth.surface_points("gone")
 
 
@@ -330,13 +330,36 @@ def test_a_reading_beyond_range_max_is_no_surface_point() -> None:
     np.testing.assert_allclose(truth.surface_points("present"), [[5.0, 2.5]])
 
 
-@pytest.mark.parametrize(("bounds", "message"), [
-    ((0.0, 0.0, 84_000.0, 10.0), "span more than the 83886 m"),
-    ((1e15, 0.0, 1e15 + 10.0, 10.0), "too far from the origin"),
+@pytest.mark.parametrize(("bounds", "quantum", "message"), [
+    ((0.0, 0.0, 84_000.0, 10.0), 0.01, "span more than the 83886 m that surface cells of 0.01 m "
+     "hold"),
+    ((0.0, 0.0, 2.0**23, 10.0), 1.0, "span more than the 8388607 m that surface cells of 1 m "
+     "hold"),
+    ((1e15, 0.0, 1e15 + 10.0, 10.0), 0.01, "lie too far from the origin for surface cells of "
+     "0.01 m"),
+    ((2.0**52 - 5, 0.0, 2.0**52 + 5, 10.0), 1.0, "lie too far from the origin for surface cells "
+     "of 1 m"),
 ])
-def test_a_world_its_surface_cells_cannot_hold_is_refused(bounds: tuple, message: str) -> None:
-    with pytest.raises(ValueError, match=message):
-        GroundTruth(bounds)
+def test_a_world_its_surface_cells_cannot_hold_is_refused(bounds: tuple, quantum: float,
+                                                          message: str) -> None:
+    """Refused from 2²³ cells of span (an axis's cells hold twice that, counted from the
+    centre: the limit keeps a margin for returns beyond the walls) and from a centre 2⁵² cells
+    out (where a float no longer holds half a cell); the message says the limit."""
+    with pytest.raises(ValueError) as refusal:
+        GroundTruth(bounds, quantum=quantum)
+    assert str(refusal.value) == f"world bounds {list(bounds)} {message}"
+
+
+@pytest.mark.parametrize("bounds", [(0.0, 0.0, 2.0**23 - 1, 10.0),
+                                    (2.0**52 - 16, 0.0, 2.0**52 - 6, 10.0)])
+def test_a_world_just_inside_what_surface_cells_hold_is_kept(bounds: tuple) -> None:
+    """A cell short of either limit, the world is held: a return on its east wall is that
+    wall's point, exactly."""
+    truth = GroundTruth(bounds, quantum=1.0)
+    x0, _, x1, _ = bounds
+    truth.observe(Scan(0, np.array([x1 - x0 - 1.0]), 0.0, 0.01, 0.0, 2.0**24, "laser"),
+                  Pose2D(x0 + 1.0, 5.0, 0.0))
+    np.testing.assert_array_equal(truth.surface_points("present"), [[x1, 5.0]])
 
 
 def test_more_obstacle_ids_than_a_surface_label_holds_are_refused() -> None:
@@ -348,7 +371,8 @@ def test_more_obstacle_ids_than_a_surface_label_holds_are_refused() -> None:
     truth.apply(WorldUpdate(0, ids, ()))
     truth.apply(WorldUpdate(1, {}, ("o7",)))
     truth.apply(WorldUpdate(2, {"o7": (2.0, 2.0, 2.1, 2.1)}, ()))
-    with pytest.raises(ValueError, match="more than 32767 distinct obstacle ids"):
+    with pytest.raises(ValueError, match=r"^more than 32767 distinct obstacle ids: a surface label "
+                                         r"has 15 bits$"):
         truth.apply(WorldUpdate(3, {"o8": (3.0, 3.0, 3.1, 3.1), "one more": (3.0, 3.0, 3.1, 3.1)},
                                 ("o9",)))
     assert "o9" in truth.present and truth.present["o8"] == (1.0, 1.0, 1.1, 1.1)  # unchanged
