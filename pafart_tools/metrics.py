@@ -18,6 +18,7 @@ from .types import Pose2D, Scan, WorldUpdate
 __all__ = [
     "GROUND_TRUTH_METRICS",
     "GroundTruth",
+    "LabelsExhausted",
     "beam_metrics",
     "false_occupied_area",
     "map_metrics",
@@ -239,6 +240,10 @@ _LABEL_MAX = (1 << _LABEL_BITS) - 1  # label 0 is the walls'
 _EVERY_LABEL = np.ones(1 << _LABEL_BITS, dtype=np.bool_)  # for _decode_keys: every surface
 
 
+class LabelsExhausted(ValueError):
+    """A world update names more distinct obstacle ids than a surface label holds."""
+
+
 class GroundTruth:
     """The true world over time and the obstacle surface points the laser has observed.
 
@@ -280,8 +285,8 @@ class GroundTruth:
         """Add and remove the update's obstacles; refused, changing nothing, if its new ids
         would need more surface labels than a key holds."""
         if len(self._labels) + sum(oid not in self._labels for oid in update.added) > _LABEL_MAX:
-            raise ValueError(f"more than {_LABEL_MAX} distinct obstacle ids: a surface label "
-                             f"has {_LABEL_BITS} bits")
+            raise LabelsExhausted(f"more than {_LABEL_MAX} distinct obstacle ids: a surface "
+                                  f"label has {_LABEL_BITS} bits")
         for oid in update.removed:
             if oid in self.present:
                 self.removed[oid] = self.present.pop(oid)

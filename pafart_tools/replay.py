@@ -34,7 +34,7 @@ from .metric_table import (
     PREDICTION_METRICS,
     RUN_METRICS,
 )
-from .metrics import GroundTruth, beam_metrics, map_metrics
+from .metrics import GroundTruth, LabelsExhausted, beam_metrics, map_metrics
 from .models import MapModel, create_model, model_parameters
 from .occupancy import FreeSpace, GridGeometry, default_geometry, grid_geometry
 from .perception import PerceptionParams, sensor_pose
@@ -223,7 +223,7 @@ class _Run:
             self.has_truth = True
             try:
                 self.truth.apply(record)
-            except ValueError as exc:
+            except LabelsExhausted as exc:
                 raise LogError(f"{self.log_path}: world update at t = "
                                f"{record.stamp_ns / 1e9:.3f} s: {exc}") from None
             if self.scans:

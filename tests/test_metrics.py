@@ -13,6 +13,7 @@ from numba import njit
 from pafart_tools.geometry import boxes_within, ray_box_distance
 from pafart_tools.metrics import (
     GroundTruth,
+    LabelsExhausted,
     _free_intrusion_kernel,
     beam_metrics,
     false_occupied_area,
@@ -167,6 +168,11 @@ def test_phantoms_equal_a_shapely_reference(seed: int, tol: float) -> None:
     assert phantom_count(fars, obstacles, bounds, tol) == expected
 
 
+def _beam(range_m: float, angle: float = 0.0, range_max: float = 8.0) -> Scan:
+    """A scan of one beam at ``angle`` in the sensor frame."""
+    return Scan(0, np.array([range_m]), angle, 0.01, 0.0, range_max, "laser")
+
+
 def test_ground_truth_files_points_by_surface_and_forgets_readded_ids() -> None:
     truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
     truth.apply(WorldUpdate(0, {"box": (2.0, 1.5, 3.0, 3.5)}, ()))
@@ -245,7 +251,7 @@ def test_each_obstacle_files_its_points_apart_from_the_others_and_the_walls() ->
     beams = [(-math.atan2(2.0, 1.0), math.hypot(1.0, 2.0)), (0.0, 5.0),
              (math.atan2(2.0, 1.0), math.hypot(1.0, 2.0))]  # to a, the east wall, to b
     for angle, r in beams:
-        truth.observe(Scan(0, np.array([r]), angle, 0.01, 0.0, 8.0, "laser"), sensor)
+        truth.observe(_beam(r, angle), sensor)
     truth.apply(WorldUpdate(1, {}, ("b",)))
     removed, present = truth.surface_points("removed"), truth.surface_points("present")
     np.testing.assert_allclose(removed, [[2.0, 5.0]], atol=0.011)
@@ -316,7 +322,7 @@ def test_a_return_exactly_tol_from_a_wall_is_its_point() -> None:
     """"Within tol" includes tol: a return 0.25 m in front of the east wall, with tol 0.25
     (both exact in binary), is the wall's point."""
     truth = GroundTruth((0.0, 0.0, 5.0, 5.0), tol=0.25)
-    truth.observe(Scan(0, np.array([3.75]), 0.0, 0.01, 0.0, 8.0, "laser"), Pose2D(1.0, 2.5, 0.0))
+    truth.observe(_beam(3.75), Pose2D(1.0, 2.5, 0.0))
     np.testing.assert_allclose(truth.surface_points("present"), [[4.75, 2.5]])
 
 
@@ -324,9 +330,9 @@ def test_a_reading_beyond_range_max_is_no_surface_point() -> None:
     """A no-return that a driver reports as a number past range_max (here 4 m, on the east
     wall, from a 3 m laser) is no return: it files nothing; one at range_max does."""
     truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
-    truth.observe(Scan(0, np.array([4.0]), 0.0, 0.01, 0.0, 3.0, "laser"), Pose2D(1.0, 2.5, 0.0))
+    truth.observe(_beam(4.0, range_max=3.0), Pose2D(1.0, 2.5, 0.0))
     assert len(truth.surface_points("present")) == 0
-    truth.observe(Scan(0, np.array([3.0]), 0.0, 0.01, 0.0, 3.0, "laser"), Pose2D(2.0, 2.5, 0.0))
+    truth.observe(_beam(3.0, range_max=3.0), Pose2D(2.0, 2.5, 0.0))
     np.testing.assert_allclose(truth.surface_points("present"), [[5.0, 2.5]])
 
 
@@ -357,8 +363,7 @@ def test_a_world_just_inside_what_surface_cells_hold_is_kept(bounds: tuple) -> N
     wall's point, exactly."""
     truth = GroundTruth(bounds, quantum=1.0)
     x0, _, x1, _ = bounds
-    truth.observe(Scan(0, np.array([x1 - x0 - 1.0]), 0.0, 0.01, 0.0, 2.0**24, "laser"),
-                  Pose2D(x0 + 1.0, 5.0, 0.0))
+    truth.observe(_beam(x1 - x0 - 1.0, range_max=2.0**24), Pose2D(x0 + 1.0, 5.0, 0.0))
     np.testing.assert_array_equal(truth.surface_points("present"), [[x1, 5.0]])
 
 
@@ -371,8 +376,8 @@ def test_more_obstacle_ids_than_a_surface_label_holds_are_refused() -> None:
     truth.apply(WorldUpdate(0, ids, ()))
     truth.apply(WorldUpdate(1, {}, ("o7",)))
     truth.apply(WorldUpdate(2, {"o7": (2.0, 2.0, 2.1, 2.1)}, ()))
-    with pytest.raises(ValueError, match=r"^more than 32767 distinct obstacle ids: a surface label "
-                                         r"has 15 bits$"):
+    refusal = r"^more than 32767 distinct obstacle ids: a surface label has 15 bits$"
+    with pytest.raises(LabelsExhausted, match=refusal):
         truth.apply(WorldUpdate(3, {"o8": (3.0, 3.0, 3.1, 3.1), "one more": (3.0, 3.0, 3.1, 3.1)},
                                 ("o9",)))
     assert "o9" in truth.present and truth.present["o8"] == (1.0, 1.0, 1.1, 1.1)  # unchanged
