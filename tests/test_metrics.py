@@ -296,6 +296,20 @@ def test_a_return_off_the_surface_lattice_is_not_filed() -> None:
     np.testing.assert_allclose(truth.surface_points("present"), [[5.0, 2.5], [105.0, 2.5]])
 
 
+def test_the_lattice_of_cells_ends_where_documented_on_every_side() -> None:
+    """Cells of 1 m around a world centred on the origin run from −2²³ to 2²³ − 1 on each
+    axis: returns on the first and last cell of either axis are filed (under the walls they
+    lie beyond), those one cell further are left out."""
+    truth = GroundTruth((-5.0, -5.0, 5.0, 5.0), quantum=1.0)
+    edge = 2.0**23
+    scan = Scan(0, np.array([edge - 1, edge - 1, edge, edge]), 0.0, math.pi / 2, 0.0, np.inf,
+                "laser")  # east, north, west, south
+    truth.observe(scan, Pose2D(0.0, 0.0, 0.0))
+    truth.observe(scan._replace(ranges_m=scan.ranges_m + 1), Pose2D(0.0, 0.0, 0.0))
+    np.testing.assert_array_equal(truth.surface_points("present"),
+                                  [[edge - 1, 0.0], [0.0, edge - 1], [-edge, 0.0], [0.0, -edge]])
+
+
 def test_returns_on_every_wall_of_a_world_off_the_origin_are_the_walls_points() -> None:
     """A world whose corners are no zeros, seen by a scan that starts at no symmetric angle:
     each return on each of the four walls is a walls' point, at its own cell."""
