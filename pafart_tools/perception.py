@@ -203,7 +203,9 @@ def sector_beams(n_beams: int, angle_increment: float, sector_deg: float) -> lis
         return []
     sectors = abs(angle_increment) * (n_beams - 1) / math.radians(sector_deg)
     whole = round(sectors)  # an aperture of k sectors up to rounding is k sectors, not k + 1
-    count = max(1, whole if math.isclose(sectors, whole) else math.ceil(sectors))
+    # more sectors than beam pairs would repeat edges: a sector is at least one beam pair
+    count = min(max(1, whole if math.isclose(sectors, whole) else math.ceil(sectors)),
+                n_beams - 1)
     edges = np.linspace(0, n_beams - 1, count + 1).round().astype(int)
     return [(int(a), int(b)) for a, b in itertools.pairwise(edges) if b > a]
 

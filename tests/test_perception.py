@@ -812,6 +812,16 @@ def test_sectors_of_the_smallest_and_degenerate_scans() -> None:
     assert sector_beams(3, 1.0, 30.0) == [(0, 1), (1, 2)]
 
 
+@given(st.integers(2, 400), st.floats(1e-6, 1.0), st.floats(0.0, 300.0))
+def test_a_beam_spacing_of_a_sector_or_more_makes_each_beam_pair_one_sector(
+        n_beams: int, increment: float, narrower: float) -> None:
+    """Sectors no wider than the beam spacing, down to the smallest ``sector_deg`` an option
+    takes (1e-300°, which once asked numpy for 10^300 edges), leave each pair of neighbouring
+    beams one sector."""
+    deg = math.degrees(increment) / 10.0**narrower
+    assert sector_beams(n_beams, increment, deg) == [(k, k + 1) for k in range(n_beams - 1)]
+
+
 @given(st.integers(1, 12), st.integers(1, 60), st.floats(1.0, 90.0))
 def test_an_aperture_of_k_sectors_makes_k_sectors(k: int, per_sector: int, deg: float) -> None:
     """A scan spanning k sectors exactly (up to the rounding of its increment) is cut into k
