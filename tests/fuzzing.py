@@ -25,12 +25,13 @@ import numpy as np
 from pafart_tools.bundle import read_bundle
 from pafart_tools.compare import compare_bundles
 from pafart_tools.errors import PafartError
-from pafart_tools.logio import open_log
+from pafart_tools.logio import LogWriter, open_log
 from pafart_tools.logio.carmen import import_carmen
 from pafart_tools.logio.describe import describe_mcap
 from pafart_tools.record import record
 from pafart_tools.replay import replay
 from pafart_tools.sim.scenario import parse_scenario
+from pafart_tools.types import Pose2D, Step
 
 ROOT = Path(__file__).resolve().parents[1]
 HOSTILE = [b"nan", b"-nan", b"inf", b"-inf", b"1e999", b"-1e999", b"1e300", b"-1", b"0",
@@ -180,6 +181,60 @@ class Log(Target):
                 pass
 
 
+class Steps(Target):
+    """The tiny log's steps as text, one line of numbers each (stamp, scan angles and limits,
+    odometry and true pose, ranges), mutated, written back as a log (a line that no longer
+    reads as its numbers is left as it was; a scan field keeps what float32 makes of its
+    number, as any writer's log would) and replayed: hostile values inside well-formed
+    messages, which byte mutations of compressed chunks seldom reach."""
+
+    name = "steps"
+
+    def seeds(self) -> list[bytes]:
+        self.log = self.work / "seed.mcap"
+        record(parse_scenario(_TINY, "tiny.toml"), self.log)
+        lines = []
+        with open_log(self.log) as log:
+            self.meta = {k: v for k, v in log.metadata.items()
+                         if k not in ("format_version", "tool_version")}
+            self.records = list(log.records())
+        for r in self.records:
+            if isinstance(r, Step) and r.laser is not None:
+                scan = r.laser
+                numbers = [scan.angle_min, scan.angle_increment, scan.range_min,
+                           scan.range_max, *r.odom, *r.truth, *scan.ranges_m]
+                lines.append(" ".join(repr(float(v)) for v in numbers))
+        return ["\n".join(lines).encode()]
+
+    def feed(self, data: bytes) -> None:
+        rows = data.decode(errors="replace").split("\n")
+        path = self.work / "in.mcap"
+        with LogWriter(path, self.meta, laser_mount=Pose2D(0.0, 0.0, 0.0)) as w:
+            k = 0
+            for r in self.records:
+                if isinstance(r, Step) and r.laser is not None:
+                    r = _steps_row(r, rows[k] if k < len(rows) else "")
+                    k += 1
+                w.write_record(r)
+        replay(path, self.work / "out", every=0.5)
+
+
+def _steps_row(step: Step, row: str) -> Step:
+    scan = step.laser
+    try:
+        numbers = [float(t) for t in row.split()]
+    except ValueError:
+        return step
+    if len(numbers) != 10 + len(scan.ranges_m):
+        return step
+    with np.errstate(over="ignore"):  # what float32 makes of 1e300: inf
+        f32 = np.array(numbers[:4] + numbers[10:], dtype=np.float32).astype(np.float64)
+    return step._replace(
+        laser=scan._replace(angle_min=f32[0], angle_increment=f32[1], range_min=f32[2],
+                            range_max=f32[3], ranges_m=f32[4:]),
+        odom=Pose2D(*numbers[4:7]), truth=Pose2D(*numbers[7:10]))
+
+
 class BundleFiles(Target):
     """A bundle with one of its files mutated, read and compared with the original."""
 
@@ -266,7 +321,7 @@ class Live(Target):
 
 
 TARGETS: dict[str, Callable[[Path], Target]] = {
-    t.name: t for t in (Carmen, Scenario, Log, BundleFiles, Live)}
+    t.name: t for t in (Carmen, Scenario, Log, Steps, BundleFiles, Live)}
 
 
 def run(name: str, cases: int | None = None, seconds: float | None = None, seed: int = 0,

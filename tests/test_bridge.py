@@ -210,6 +210,8 @@ R5_OK = " ".join(["1.5"] * 5)
     f"ROBOTLASER1 0 -1.5 3.1 0.78 1e39 0.01 0 5 {R5_OK} 0 3.0 4.0 1.0 2.9 4.0 1.0 "
     "0.1 0.0 0.5 0.3 0.0 13.0 host 13.0",
     "FLASER 0 1.0 2.0 0.5 1.0 2.0 0.5 10.0 host 10.0",                    # no beams
+    f"ROBOTLASER1 0 -1.5 1e-30 0.78 8.0 0.01 0 5 {R5_OK} 0 3.0 4.0 1.0 2.9 4.0 1.0 "
+    "0.1 0.0 0.5 0.3 0.0 13.0 host 13.0",                                 # beams 2.5e-31 apart
 ])
 def test_hostile_carmen_fields_are_skipped_with_their_line(tmp_path: Path, line: str) -> None:
     good = f"FLASER 5 {R5_OK} 1.0 2.0 0.5 1.0 2.0 0.5 11.0 host 11.0"

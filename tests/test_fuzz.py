@@ -6,9 +6,12 @@ from __future__ import annotations
 import pytest
 from fuzzing import TARGETS, run
 
+CASES = {"steps": 60}  # each a replay: 60 of them take what 300 of the others do
+
 
 @pytest.mark.parametrize("name", sorted(TARGETS))
 def test_fuzzed_inputs_end_clean(name: str) -> None:
-    outcome = run(name, cases=300, seed=20261216)
+    cases = CASES.get(name, 300)
+    outcome = run(name, cases=cases, seed=20261216)
     assert outcome.crashes == 0 and outcome.hangs == 0, outcome.examples
-    assert outcome.clean == outcome.cases == 300
+    assert outcome.clean == outcome.cases == cases

@@ -6,7 +6,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -14,13 +16,14 @@ from click.testing import CliRunner
 from conftest import PAFART, error_lines, one_error_line
 
 from cli.main import cli
+from pafart_tools.errors import LogError
 from pafart_tools.logio import LogWriter, open_log
-from pafart_tools.types import Event, Pose2D
+from pafart_tools.types import Event, Pose2D, Step
 
 
 def _rewrite(smoke: Path, out: Path, metadata: dict | None = None,
-             extra: Event | None = None) -> Path:
-    """The smoke log with its metadata changed or one event added."""
+             extra: Event | None = None, step: Callable[[Step], Step] | None = None) -> Path:
+    """The smoke log with its metadata changed, one event added or its fifth step changed."""
     with open_log(smoke) as log:
         meta = {**log.metadata, **(metadata or {})}
         meta = {k: v for k, v in meta.items() if v is not _DROP and k not in ("format_version",
@@ -28,7 +31,12 @@ def _rewrite(smoke: Path, out: Path, metadata: dict | None = None,
         with LogWriter(out, meta, laser_mount=Pose2D(0, 0, 0)) as w:
             if extra is not None:
                 w.write_event(extra)
+            steps = 0
             for record in log.records():
+                if isinstance(record, Step) and step is not None:
+                    steps += 1
+                    if steps == 5:
+                        record = step(record)
                 w.write_record(record)
     return out
 
@@ -72,6 +80,64 @@ def test_malformed_logs_one_line_exit_2(smoke_log: Path, tmp_path: Path, case: s
     assert not (tmp_path / "b").exists()
 
 
+def _laser(**fields) -> Callable[[Step], Step]:
+    return lambda step: step._replace(laser=step.laser._replace(**fields))
+
+
+BAD_STEPS = {  # what each refusal says; each once crashed replay or passed as garbage
+    "angle_increment nan": (_laser(angle_increment=math.nan), "angle_increment must be 0 or"),
+    "angle_increment inf": (_laser(angle_increment=math.inf), "angle_increment must be 0 or"),
+    "angle_increment denormal": (_laser(angle_increment=1e-44), "angle_increment must be 0 or"),
+    "angle_increment huge": (_laser(angle_increment=1e33), "turn more than twice"),
+    "angle_min nan": (_laser(angle_min=math.nan), "angle_min must be finite"),
+    "angle_min huge": (_laser(angle_min=1e37), "angle_min must be finite"),
+    "range_max nan": (_laser(range_max=math.nan), "0 <= range_min <= range_max"),
+    "range_max negative": (_laser(range_max=-1.0), "0 <= range_min <= range_max"),
+    "range_min nan": (_laser(range_min=math.nan), "0 <= range_min <= range_max"),
+    "range_min past range_max": (_laser(range_min=100.0), "0 <= range_min <= range_max"),
+    "odometry nan": (lambda step: step._replace(odom=Pose2D(math.nan, 0.0, 0.0)),
+                     "odom pose at t = 0.400 s is not finite"),
+    "true pose inf": (lambda step: step._replace(truth=Pose2D(0.0, math.inf, 0.0)),
+                      "true pose at t = 0.400 s is not finite"),
+    # a heading the writer cannot turn into a quaternion (math.sin(inf) raised in it)
+    "odometry heading inf": (lambda step: step._replace(odom=Pose2D(1.0, 1.0, math.inf)),
+                             "odom pose at t = 0.400 s is not finite"),
+    "true heading inf": (lambda step: step._replace(truth=Pose2D(1.0, 1.0, -math.inf)),
+                         "true pose at t = 0.400 s is not finite"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_STEPS))
+def test_a_scan_or_pose_no_code_can_use_is_refused_where_it_is_read(
+        smoke_log: Path, tmp_path: Path, case: str) -> None:
+    change, says = BAD_STEPS[case]
+    log = _rewrite(smoke_log, tmp_path / "bad.mcap", step=change)
+    with open_log(log) as reader, pytest.raises(LogError, match=re.escape(says)) as refusal:
+        list(reader.records())
+    assert str(refusal.value).startswith(f"{log}: ")
+
+
+def test_a_scan_no_code_can_use_ends_replay_with_one_line(smoke_log: Path, tmp_path: Path) -> None:
+    log = _rewrite(smoke_log, tmp_path / "bad.mcap", step=_laser(angle_increment=math.nan))
+    result = CliRunner().invoke(cli, ["replay", str(log), "-o", str(tmp_path / "b")])
+    assert result.exit_code == 2, result.output
+    assert one_error_line(result) == (f"pafart: error: {log}: laser scan at t = 0.400 s: "
+                                      "angle_increment must be 0 or finite of at least 1e-06 "
+                                      "rad, got nan")
+    assert not (tmp_path / "b").exists()
+
+
+def test_scan_geometry_at_the_edges_of_what_is_taken(smoke_log: Path, tmp_path: Path) -> None:
+    """Beams all at one angle (increment 0), no range limit (range_max inf), a scan starting
+    nearly four turns round and beams 1.1 microradians apart (the log's float32 holds neither
+    limit exactly) are all taken."""
+    for fields in ({"angle_increment": 0.0}, {"range_max": math.inf},
+                   {"angle_min": -25.0}, {"angle_increment": 1.1e-6}):
+        log = _rewrite(smoke_log, tmp_path / "edge.mcap", step=_laser(**fields))
+        with open_log(log) as reader:
+            assert sum(isinstance(r, Step) for r in reader.records()) > 5
+
+
 HEAD = 'format = 1\nname = "x"\n'
 WORLD = "[world]\nbounds = [0.0, 0.0, 3.0, 3.0]\n"
 TRIAL = "[[trials]]\nstart = [1.0, 1.0, 0.0]\ngoal = [2.0, 2.0, 2.5, 2.5]\n"
@@ -84,6 +150,8 @@ TRIAL = "[[trials]]\nstart = [1.0, 1.0, 0.0]\ngoal = [2.0, 2.0, 2.5, 2.5]\n"
     (HEAD + WORLD + "[robot]\ndt = 0.001\n" + TRIAL + "time_limit = 100000.0\n",
      "control steps"),
     (HEAD + WORLD + "[sensors.laser]\nbeams = 10000000\n" + TRIAL, "sensors.laser.beams"),
+    (HEAD + WORLD + "[sensors.laser]\naperture = 1e-9\nbeams = 100\n" + TRIAL,
+     "lie closer than the 1e-06 rad"),
 ])
 def test_scenarios_out_of_range_are_refused(tmp_path: Path, text: str, says: str) -> None:
     scenario = tmp_path / "s.toml"

@@ -5,13 +5,16 @@ learned in `map` lines up with the log in Foxglove."""
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Writer
 from rosbags.typesys import Stores, get_typestore
 
+from pafart_tools.errors import LogError
 from pafart_tools.logio import open_log
 from pafart_tools.logio.rosbag import import_rosbag
 
@@ -31,7 +34,7 @@ def _pose(x: float, y: float, yaw: float):
                                                       w=math.cos(yaw / 2)))
 
 
-def _bag(path: Path, n: int = 20) -> None:
+def _bag(path: Path, n: int = 20, range_min: float = 0.05) -> None:
     with Writer(path, version=8) as w:
         scan_c = w.add_connection("/front/scan", "sensor_msgs/msg/LaserScan", typestore=STORE)
         odom_c = w.add_connection("/wheel/odom", "nav_msgs/msg/Odometry", typestore=STORE)
@@ -49,7 +52,7 @@ def _bag(path: Path, n: int = 20) -> None:
             scan = T["sensor_msgs/msg/LaserScan"](
                 header=_header(t, "base_scan"), angle_min=-1.5, angle_max=1.5,
                 angle_increment=3.0 / (beams - 1), time_increment=0.0, scan_time=0.1,
-                range_min=0.05, range_max=10.0,
+                range_min=range_min, range_max=10.0,
                 ranges=np.full(beams, 2.0 + 0.01 * k, dtype=np.float32),
                 intensities=np.arange(beams, dtype=np.float32) + k)
             w.write(scan_c, t, STORE.serialize_cdr(scan, "sensor_msgs/msg/LaserScan"))
@@ -90,3 +93,16 @@ def test_import_keeps_frames_intensities_and_scan_time(tmp_path: Path) -> None:
                                                                      "base_footprint")
     assert edges == {("map", "odom_combined"), ("odom_combined", "base_footprint"),
                      ("base_footprint", "base_scan")}
+
+
+def test_a_bag_scan_of_a_geometry_no_code_can_use_is_refused_naming_the_bag(
+        tmp_path: Path) -> None:
+    """A range_min beyond range_max (the log contract's checks, at the import's boundary):
+    refused naming the bag and its topic, and no log is left."""
+    _bag(tmp_path / "bag", range_min=20.0)
+    out = tmp_path / "imported.mcap"
+    says = (f"{tmp_path / 'bag'}: /front/scan scan at t = 1.000 s: needs 0 <= range_min <= "
+            "range_max, got range_min 20, range_max 10")
+    with pytest.raises(LogError, match=f"^{re.escape(says)}$"):
+        import_rosbag(tmp_path / "bag", out)
+    assert not out.exists()

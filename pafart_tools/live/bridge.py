@@ -39,6 +39,7 @@ from ..logio.rosmsg import (
     scan_from_message,
     stamp_ns,
 )
+from ..logio.validate import scan_problem
 from ..logio.writer import LogWriter
 from ..types import Pose2D, Scan, Step
 from .decode import decoder
@@ -259,9 +260,8 @@ class _Session:
     def _scan(self, msg, received: int) -> None:
         stamp = stamp_ns(msg.header) or received
         scan = scan_from_message(msg, stamp)
-        if not (len(scan.ranges_m) and math.isfinite(scan.angle_increment)
-                and scan.angle_increment != 0 and math.isfinite(scan.angle_min)
-                and 0 < scan.range_max < math.inf):
+        if not (len(scan.ranges_m) and scan.angle_increment != 0
+                and 0 < scan.range_max < math.inf) or scan_problem(scan) is not None:
             self.summary.malformed += 1
             return
         if self.first_scan_wall is None:

@@ -75,6 +75,8 @@ def _pad8(offset: int) -> bytes:
 
 
 def _quat(theta: float) -> tuple[float, float, float, float]:
+    if not math.isfinite(theta):  # written as NaN, which a reader refuses (validate.check_pose)
+        return 0.0, 0.0, math.nan, math.nan
     return 0.0, 0.0, math.sin(theta / 2), math.cos(theta / 2)
 
 

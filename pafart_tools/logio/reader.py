@@ -26,7 +26,7 @@ from ..types import Event, PartitionCells, Plan, Scan, Step, WorldUpdate
 from . import codecs
 from . import contract as c
 from .chunks import chunks_in_order, iter_chunk_messages
-from .validate import check_event, check_metadata
+from .validate import check_event, check_metadata, check_pose, check_scan
 
 __all__ = ["LogReader", "TopicInfo", "open_log"]
 
@@ -161,11 +161,14 @@ class LogReader:
                     pending = {}
                 stamp = t
                 if role == "scan" or role == "ir":
-                    pending[role] = codecs.decode_laser_scan(data)
+                    pending[role] = check_scan(codecs.decode_laser_scan(data),
+                                               "laser" if role == "scan" else "IR", t, self.path)
                 elif role == "odom":
-                    pending[role] = codecs.decode_odometry_pose(data)[1]
+                    pending[role] = check_pose(codecs.decode_odometry_pose(data)[1], role, t,
+                                               self.path)
                 elif role == "truth_pose":
-                    pending[role] = codecs.decode_pose_stamped(data)[1]
+                    pending[role] = check_pose(codecs.decode_pose_stamped(data)[1], "true", t,
+                                               self.path)
                 elif role == "truth_world":
                     yield _world(t, data)
                 elif role == "plan":

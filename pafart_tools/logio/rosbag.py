@@ -33,6 +33,7 @@ from .rosmsg import (
     scan_from_message,
     stamp_ns,
 )
+from .validate import check_scan
 from .writer import LogWriter
 
 __all__ = ["RosbagSummary", "import_rosbag", "read_ros1_chunks"]
@@ -257,7 +258,7 @@ def import_rosbag(path: str | Path, output: str | Path, scan_topic: str | None =
     extent = Extent()
     for stamp, msg in scans:
         robot = interpolate_pose(times, poses, stamp)
-        scan = scan_from_message(msg, stamp)
+        scan = check_scan(scan_from_message(msg, stamp), summary.scan_topic, stamp, path)
         extent.add(scan, robot, laser_mount)
         placed.append((scan, robot))
     placed.sort(key=lambda sr: sr[0].stamp_ns)

@@ -1,19 +1,28 @@
 """The parts of a log that code acts on, checked once where they are read: the ``pafart``
-metadata record (at open) and each event. A log is outside input: one bad value becomes one
-``LogError`` naming the file and the key, never a KeyError three modules later."""
+metadata record (at open), each event, each scan's angles and limits and each pose. A log is
+outside input: one bad value becomes one ``LogError`` naming the file and the key, never a
+KeyError three modules later."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 from ..errors import LogError
 from ..inputs import finite_number, is_box
+from ..types import Pose2D, Scan
 
-__all__ = ["check_event", "check_metadata"]
+__all__ = ["check_event", "check_metadata", "check_pose", "check_scan", "scan_problem"]
 
 _MAX_SPAN_M = 1e6  # a world wider than 1000 km is a unit error, not a building
 _MAX_TRIALS = 1_000_000
+# A scan's beam angles: no driver starts a scan more than a few turns round, nor turns more
+# than twice in one; beams closer than a microradian are one direction (the perception's
+# sectors divide by the spacing). 0 is one direction for every beam, as a single-beam sensor.
+_MAX_ANGLE = 8 * math.pi
+_MAX_APERTURE = 4 * math.pi
+MIN_BEAM_SPACING = 1e-6
 
 
 def _numbers(value: Any, n: int) -> bool:
@@ -100,3 +109,37 @@ def check_event(kind: Any, data: Any, stamp_ns: int, path: Path) -> None:
             raise _fail(path, where, "'added' must map ids to boxes x0, y0, x1, y1")
         if not (isinstance(removed, list) and all(isinstance(v, str) for v in removed)):
             raise _fail(path, where, "'removed' must be a list of obstacle ids")
+
+
+def scan_problem(scan: Scan) -> str | None:
+    """What makes a scan's geometry one no code can use, or None: angles not finite, a
+    nonzero spacing under a microradian (the perception's sectors divide by it), more than
+    two turns of aperture, anything but 0 <= range_min <= range_max (which may be inf)."""
+    start, spacing, n = scan.angle_min, scan.angle_increment, len(scan.ranges_m)
+    if not (math.isfinite(start) and abs(start) <= _MAX_ANGLE):
+        return f"angle_min must be finite and within ±{_MAX_ANGLE:.4g} rad, got {start:g}"
+    if not (math.isfinite(spacing) and (spacing == 0 or abs(spacing) >= MIN_BEAM_SPACING)):
+        return (f"angle_increment must be 0 or finite of at least {MIN_BEAM_SPACING:g} rad, got "
+                f"{spacing:g}")
+    if abs(spacing) * max(n - 1, 0) > _MAX_APERTURE:
+        return f"its {n} beams of {spacing:g} rad turn more than twice"
+    low, high = scan.range_min, scan.range_max
+    if not (math.isfinite(low) and 0 <= low <= high):  # NaN fails too
+        return f"needs 0 <= range_min <= range_max, got range_min {low:g}, range_max {high:g}"
+    return None
+
+
+def check_scan(scan: Scan, sensor: str, stamp_ns: int, path: Path) -> Scan:
+    """``scan`` if it has no ``scan_problem``; ``sensor`` names it in the error ("laser",
+    "IR", a bag's topic)."""
+    problem = scan_problem(scan)
+    if problem is not None:
+        raise _fail(path, f"{sensor} scan at t = {stamp_ns / 1e9:.3f} s:", problem)
+    return scan
+
+
+def check_pose(pose: Pose2D, role: str, stamp_ns: int, path: Path) -> Pose2D:
+    if not all(map(math.isfinite, pose)):
+        raise _fail(path, f"{role} pose at t = {stamp_ns / 1e9:.3f} s", "is not finite: "
+                    f"{tuple(pose)}")
+    return pose

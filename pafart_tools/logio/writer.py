@@ -548,6 +548,8 @@ class _Unseekable:
 def _map_to_odom(truth: Pose2D, odom: Pose2D) -> Pose2D:
     """T_map_odom = T_map_base · T_odom_base⁻¹."""
     dtheta = truth.theta - odom.theta
+    if not math.isfinite(dtheta):  # written as NaN, which a reader refuses
+        return Pose2D(math.nan, math.nan, math.nan)
     c, s = math.cos(dtheta), math.sin(dtheta)
     return Pose2D(truth.x - (c * odom.x - s * odom.y), truth.y - (s * odom.x + c * odom.y),
                   math.atan2(s, c))

@@ -18,6 +18,7 @@ from typing import Any
 
 from ..errors import ConfigError, ScenarioError
 from ..inputs import regular_file
+from ..logio.validate import MIN_BEAM_SPACING
 from ..models import available_models
 from ..scenarios import builtin_scenarios, resolve_scenario
 
@@ -386,6 +387,9 @@ def _sensors(check: _Checker, raw: Any) -> tuple[LaserSpec, IrSpec]:
     if aperture > 360:
         raise check.fail("sensors.laser.aperture", f"must be <= 360 degrees, got {aperture}")
     beams = int(check.number(lr.get("beams", 31), "sensors.laser.beams", integer=True, low=1))
+    if beams > 1 and math.radians(aperture) / (beams - 1) < MIN_BEAM_SPACING:
+        raise check.fail("sensors.laser", f"{beams} beams over {aperture:g} degrees lie closer "
+                         f"than the {MIN_BEAM_SPACING:g} rad a log's scan may have")
     mount = check.numbers(lr.get("mount", [0.0, 0.0, 0.0]), "sensors.laser.mount", 3)
     clockwise = lr.get("clockwise", False)
     if not isinstance(clockwise, bool):
