@@ -338,6 +338,8 @@ def test_a_return_exactly_tol_from_a_wall_is_its_point() -> None:
     truth = GroundTruth((0.0, 0.0, 5.0, 5.0), tol=0.25)
     truth.observe(_beam(3.75), Pose2D(1.0, 2.5, 0.0))
     np.testing.assert_allclose(truth.surface_points("present"), [[4.75, 2.5]])
+    kept, _ = truth.near_map(np.array([[4.4, 2.4, 4.5, 2.6], [1.0, 1.0, 2.0, 2.0]]))
+    assert kept.tolist() == [True]  # the one point, 0.25 m from the first box
 
 
 def test_a_reading_beyond_range_max_is_no_surface_point() -> None:
@@ -419,13 +421,17 @@ def test_an_obstacle_of_any_id_is_not_the_walls(oid: str) -> None:
 
 
 @settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 25))
-def test_nearness_kept_between_maps_equals_testing_every_point(seed: int, steps: int) -> None:
+@given(seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 25),
+       bounds=st.sampled_from([(-3.0, -3.0, 3.0, 3.0), (-6.0, -1.5, 6.0, 1.5),
+                               (-3.0, -0.1, 3.0, 0.1), (-0.1, -3.0, 0.1, 3.0)]))
+def test_nearness_kept_between_maps_equals_testing_every_point(seed: int, steps: int,
+                                                               bounds: tuple) -> None:
     """Maps that keep, lose, regain and duplicate boxes (-0.0 beside 0.0), points observed
-    between them, objects removed and an id added again (which forgets its points): after
-    every step, near_map gives what points_near_boxes gives for every point."""
+    between them, objects removed and an id added again (which forgets its points), in a
+    square world, a wide one and ones thinner than a cell of the points' grid: after every
+    step, near_map gives what points_near_boxes gives for every point."""
     rng = np.random.default_rng(seed)
-    truth = GroundTruth((-3.0, -3.0, 3.0, 3.0))
+    truth = GroundTruth(bounds)
     corners = rng.uniform(-2, 1, (4, 2))
     objects = {f"o{k}": (x, y, x + rng.uniform(0.1, 1), y + rng.uniform(0.1, 1))
                for k, (x, y) in enumerate(corners.tolist())}
