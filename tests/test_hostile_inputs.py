@@ -18,19 +18,21 @@ from conftest import PAFART, error_lines, one_error_line
 from cli.main import cli
 from pafart_tools.errors import LogError
 from pafart_tools.logio import LogWriter, open_log
-from pafart_tools.types import Event, Pose2D, Step
+from pafart_tools.types import Event, Pose2D, Step, WorldUpdate
 
 
 def _rewrite(smoke: Path, out: Path, metadata: dict | None = None,
-             extra: Event | None = None, step: Callable[[Step], Step] | None = None) -> Path:
-    """The smoke log with its metadata changed, one event added or its fifth step changed."""
+             extra: Event | WorldUpdate | None = None,
+             step: Callable[[Step], Step] | None = None) -> Path:
+    """The smoke log with its metadata changed, one event or world update added first, or its
+    fifth step changed."""
     with open_log(smoke) as log:
         meta = {**log.metadata, **(metadata or {})}
         meta = {k: v for k, v in meta.items() if v is not _DROP and k not in ("format_version",
                                                                             "tool_version")}
         with LogWriter(out, meta, laser_mount=Pose2D(0, 0, 0)) as w:
             if extra is not None:
-                w.write_event(extra)
+                w.write_record(extra)
             steps = 0
             for record in log.records():
                 if isinstance(record, Step) and step is not None:
@@ -61,6 +63,13 @@ BAD_EVENTS = {
     "added not boxes": Event(0, "world_change", {"removed": [], "added": {"a": [1]}}),
     "trial_end text length": Event(0, "trial_end", {"trial": 0, "path_length": "far"}),
     "goal inverted": Event(0, "trial_start", {"trial": 0, "goal": [3, 3, 1, 1]}),
+    "added inverted": Event(0, "world_change", {"removed": [], "added": {"a": [2, 2, 1, 1]}}),
+    # the ground truth's obstacles themselves (/ground_truth/world), which the metrics use
+    "obstacle nan": WorldUpdate(0, {"a": (math.nan, 1.0, 2.0, 2.0)}, ()),
+    "obstacle inverted": WorldUpdate(0, {"a": (2.0, 2.0, 1.0, 1.0)}, ()),
+    "obstacle of no width": WorldUpdate(0, {"a": (1.0, 1.0, 1.0, 2.0)}, ()),
+    "obstacle infinite": WorldUpdate(0, {"a": (1.0, 1.0, math.inf, 2.0)}, ()),
+    "obstacle 1e300 wide": WorldUpdate(0, {"a": (-1e300, 1.0, 1e300, 2.0)}, ()),
 }
 
 

@@ -42,7 +42,8 @@ def describe_log(path: str | Path) -> LogDescription:
         info = LogDescription(Path(path), log.format_version, start, end, log.topics(),
                               log.metadata)
         trials: dict[int, dict] = {}
-        for record in log.records(roles={"events"}):
+        # the true world's updates are read too, to be checked (few: one per change)
+        for record in log.records(roles={"events", "truth_world"}):
             if not isinstance(record, Event):
                 continue
             if record.kind == "trial_start":

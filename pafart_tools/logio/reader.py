@@ -26,7 +26,7 @@ from ..types import Event, PartitionCells, Plan, Scan, Step, WorldUpdate
 from . import codecs
 from . import contract as c
 from .chunks import chunks_in_order, iter_chunk_messages
-from .validate import check_event, check_metadata, check_pose, check_scan
+from .validate import check_event, check_metadata, check_pose, check_scan, check_world
 
 __all__ = ["LogReader", "TopicInfo", "open_log"]
 
@@ -170,7 +170,9 @@ class LogReader:
                     pending[role] = check_pose(codecs.decode_pose_stamped(data)[1], "true", t,
                                                self.path)
                 elif role == "truth_world":
-                    yield _world(t, data)
+                    update = _world(t, data)
+                    check_world(update.added, t, self.path)
+                    yield update
                 elif role == "plan":
                     message = codecs.typestore().deserialize_cdr(data, c.TOPIC_TYPES[c.PLAN])
                     yield Plan(t, np.array([(p.pose.position.x, p.pose.position.y)

@@ -13,10 +13,12 @@ from ..errors import LogError
 from ..inputs import finite_number, is_box
 from ..types import Pose2D, Scan
 
-__all__ = ["check_event", "check_metadata", "check_pose", "check_scan", "scan_problem"]
+__all__ = ["check_event", "check_metadata", "check_pose", "check_scan", "check_world",
+           "scan_problem"]
 
 _MAX_SPAN_M = 1e6  # a world wider than 1000 km is a unit error, not a building
 _MAX_TRIALS = 1_000_000
+_MAX_COORD_M = 1e8  # an obstacle further out than 100,000 km is no place on Earth
 # A scan's beam angles: no driver starts a scan more than a few turns round, nor turns more
 # than twice in one; beams closer than a microradian are one direction (the perception's
 # sectors divide by the spacing). 0 is one direction for every beam, as a single-beam sensor.
@@ -80,6 +82,20 @@ def _trial(data: dict, path: Path, where: str) -> None:
                     f"{str(trial)[:30]}")
 
 
+def _obstacle(rect: Any) -> bool:
+    return is_box(rect) and all(abs(v) <= _MAX_COORD_M for v in rect)
+
+
+def check_world(added: dict[str, tuple], stamp_ns: int, path: Path) -> None:
+    """A ground-truth world update's obstacles: boxes x0 < x1, y0 < y1 of finite coordinates
+    within 10⁸ m (the metrics measure areas and distances against them)."""
+    for oid, rect in added.items():
+        if not _obstacle(rect):
+            raise _fail(path, f"world update at t = {stamp_ns / 1e9:.3f} s:",
+                        f"obstacle {oid[:40]!r} must be a box x0 < x1, y0 < y1 of finite "
+                        f"coordinates within {_MAX_COORD_M:g} m, got {list(rect)}")
+
+
 def check_event(kind: Any, data: Any, stamp_ns: int, path: Path) -> None:
     """An event's fields that code reads; unknown kinds pass."""
     where = f"event at t = {stamp_ns / 1e9:.3f} s"
@@ -105,8 +121,9 @@ def check_event(kind: Any, data: Any, stamp_ns: int, path: Path) -> None:
             raise _fail(path, where, "'reason' must be text")
     elif kind == "world_change":
         added, removed = data.get("added", {}), data.get("removed", [])
-        if not (isinstance(added, dict) and all(_numbers(v, 4) for v in added.values())):
-            raise _fail(path, where, "'added' must map ids to boxes x0, y0, x1, y1")
+        if not (isinstance(added, dict) and all(_obstacle(v) for v in added.values())):
+            raise _fail(path, where, "'added' must map ids to boxes x0 < x1, y0 < y1 of finite "
+                        f"coordinates within {_MAX_COORD_M:g} m")
         if not (isinstance(removed, list) and all(isinstance(v, str) for v in removed)):
             raise _fail(path, where, "'removed' must be a list of obstacle ids")
 
