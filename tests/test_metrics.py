@@ -420,6 +420,17 @@ def test_an_obstacle_of_any_id_is_not_the_walls(oid: str) -> None:
     assert len(truth.surface_points("present")) == 2
 
 
+def test_a_point_near_a_far_that_went_and_one_that_stays_is_still_near() -> None:
+    """Two FARs over one wall point; the next map keeps one of them: the point is tested
+    again against the whole map and stays near (and goes when neither is left)."""
+    truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
+    truth.observe(_beam(4.0), Pose2D(1.0, 2.5, 0.0))  # the east wall at (5, 2.5)
+    both = np.array([[4.9, 2.0, 5.0, 3.0], [4.95, 2.4, 5.0, 2.6]])
+    assert truth.near_map(both)[0].tolist() == [True]
+    assert truth.near_map(both[1:])[0].tolist() == [True]
+    assert truth.near_map(np.array([[1.0, 1.0, 2.0, 2.0]]))[0].tolist() == [False]
+
+
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 25),
        bounds=st.sampled_from([(-3.0, -3.0, 3.0, 3.0), (-6.0, -1.5, 6.0, 1.5),
