@@ -188,7 +188,8 @@ def test_changed_marks_exactly_the_categories_whose_weights_moved(rho: float, in
             first = x[np.flatnonzero(labels == j)[0]]
             assert changed[j] == (net.weights[j] != np.concatenate([first, 1 - first])).any()
         assert not changed[net.n_categories:].any()
-    with pytest.raises(ValueError, match="changed must be a bool array"):
+    with pytest.raises(ValueError, match=f"^changed must be a bool array of at least "
+                                         f"{net.n_categories + 3} slots$"):
         net.learn_many(np.zeros((3, 2)), changed=np.zeros(net.n_categories, dtype=bool))
 
 
