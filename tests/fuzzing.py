@@ -182,7 +182,7 @@ class Log(Target):
 
 
 class Steps(Target):
-    """The tiny log's steps as text, one line of numbers each (stamp, scan angles and limits,
+    """The tiny log's steps as text, one line of numbers each (scan angles and limits,
     odometry and true pose, ranges), mutated, written back as a log (a line that no longer
     reads as its numbers is left as it was; a scan field keeps what float32 makes of its
     number, as any writer's log would) and replayed: hostile values inside well-formed
@@ -191,10 +191,10 @@ class Steps(Target):
     name = "steps"
 
     def seeds(self) -> list[bytes]:
-        self.log = self.work / "seed.mcap"
-        record(parse_scenario(_TINY, "tiny.toml"), self.log)
+        seed = self.work / "seed.mcap"
+        record(parse_scenario(_TINY, "tiny.toml"), seed)
         lines = []
-        with open_log(self.log) as log:
+        with open_log(seed) as log:
             self.meta = {k: v for k, v in log.metadata.items()
                          if k not in ("format_version", "tool_version")}
             self.records = list(log.records())

@@ -375,8 +375,8 @@ def test_a_world_its_surface_cells_cannot_hold_is_refused(bounds: tuple, quantum
 @pytest.mark.parametrize("bounds", [(0.0, 0.0, 2.0**23 - 1, 10.0),
                                     (2.0**52 - 16, 0.0, 2.0**52 - 6, 10.0)])
 def test_a_world_just_inside_what_surface_cells_hold_is_kept(bounds: tuple) -> None:
-    """A cell short of either limit, the world is held: a return on its east wall is that
-    wall's point, exactly."""
+    """Just inside either limit (a span one cell under 2²³ cells, a centre 11 cells inside
+    2⁵²), the world is held: a return on its east wall is that wall's point, exactly."""
     truth = GroundTruth(bounds, quantum=1.0)
     x0, _, x1, _ = bounds
     truth.observe(_beam(x1 - x0 - 1.0, range_max=2.0**24), Pose2D(x0 + 1.0, 5.0, 0.0))

@@ -156,6 +156,7 @@ def check_scan(scan: Scan, sensor: str, stamp_ns: int, path: Path) -> Scan:
 
 
 def check_pose(pose: Pose2D, role: str, stamp_ns: int, path: Path) -> Pose2D:
+    """``pose`` if x, y and heading are finite; ``role`` names it ("odom", "true")."""
     if not all(map(math.isfinite, pose)):
         raise _fail(path, f"{role} pose at t = {stamp_ns / 1e9:.3f} s", "is not finite: "
                     f"{tuple(pose)}")
