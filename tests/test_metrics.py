@@ -17,6 +17,7 @@ from pafart_tools.metrics import (
     _free_intrusion_kernel,
     beam_metrics,
     false_occupied_area,
+    map_metrics,
     phantom_count,
     point_box_distances,
     points_near_boxes,
@@ -431,6 +432,38 @@ def test_a_point_near_a_far_that_went_and_one_that_stays_is_still_near() -> None
     assert truth.near_map(np.array([[1.0, 1.0, 2.0, 2.0]]))[0].tolist() == [False]
 
 
+def _point_at_a_cell_corner(tol: float = 0.25) -> GroundTruth:
+    """One surface point, (3.0, 2.5), on the boundary of two cells of the points' grid (its
+    cells are 1 m a side from the world's corner with tol 0.25, 0.25 m with a tol below
+    1/16): all exact in binary for a tol of a power of two."""
+    truth = GroundTruth((0.0, 0.0, 5.0, 5.0), tol=tol)
+    truth.apply(WorldUpdate(0, {"box": (3.0, 2.0, 4.0, 3.0)}, ()))
+    truth.observe(_beam(2.0), Pose2D(1.0, 2.5, 0.0))
+    assert truth.surface_points("present").tolist() == [[3.0, 2.5]]
+    return truth
+
+
+@pytest.mark.parametrize("tol", [0.25, 2.0**-11])
+def test_a_box_exactly_tol_from_a_point_across_a_cell_boundary_comes_and_goes(tol: float
+                                                                             ) -> None:
+    """A FAR whose edge is exactly tol from the point, in the cell before the point's: when
+    it comes the point becomes near, when it goes the point is near nothing (the changed
+    box's neighbourhood reaches the point's cell, for a tol above a hair or below)."""
+    box, elsewhere = np.array([[2.5, 2.4, 3.0 - tol, 2.6]]), np.array([[0.5, 0.5, 0.6, 0.6]])
+    truth = _point_at_a_cell_corner(tol)
+    assert truth.near_map(box)[0].tolist() == [True]
+    assert truth.near_map(elsewhere)[0].tolist() == [False]
+    assert truth.near_map(box)[0].tolist() == [True]
+
+
+def test_a_point_near_two_fars_that_both_went_is_near_nothing() -> None:
+    """Both FARs near the point go at once: it is tested again once, and is near nothing."""
+    truth = _point_at_a_cell_corner()
+    assert truth.near_map(np.array([[2.5, 2.4, 2.75, 2.6], [3.1, 2.4, 3.2, 2.6]]))[0].tolist() \
+        == [True]
+    assert truth.near_map(np.array([[0.5, 0.5, 0.6, 0.6]]))[0].tolist() == [False]
+
+
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 25),
        bounds=st.sampled_from([(-3.0, -3.0, 3.0, 3.0), (-6.0, -1.5, 6.0, 1.5),
@@ -467,6 +500,56 @@ def test_nearness_kept_between_maps_equals_testing_every_point(seed: int, steps:
                                                       truth.tol))
         assert np.array_equal(gone, points_near_boxes(truth.surface_points("removed"), fars,
                                                       truth.tol))
+
+
+def _four_walls_and_a_removed_box() -> GroundTruth:
+    """A truth that saw one point on each of four walls (E, N, W, S) and two on a box that
+    was then removed (its west and south faces)."""
+    truth = GroundTruth((0.0, 0.0, 10.0, 10.0))
+    truth.apply(WorldUpdate(0, {"gone": (7.0, 7.0, 8.0, 8.0)}, ()))
+    for k in range(4):
+        truth.observe(_beam(5.0), Pose2D(5.0, 5.0, k * math.pi / 2))
+    truth.observe(_beam(2.0), Pose2D(5.0, 7.5, 0.0))
+    truth.observe(_beam(2.0), Pose2D(7.5, 5.0, math.pi / 2))
+    truth.apply(WorldUpdate(1, {}, ("gone",)))
+    assert len(truth.surface_points("present")) == 4
+    assert len(truth.surface_points("removed")) == 2
+    return truth
+
+
+_EAST, _NORTH = (9.9, 4.9, 10.0, 5.1), (4.9, 9.9, 5.1, 10.0)
+_WEST, _SOUTH = (0.0, 4.9, 0.1, 5.1), (4.9, 0.0, 5.1, 0.1)
+_GONE_WEST, _GONE_SOUTH = (6.9, 7.4, 7.0, 7.6), (7.4, 6.9, 7.6, 7.0)
+
+
+@pytest.mark.parametrize(("fars", "preservation", "rejection", "f1"), [
+    ([_EAST, _GONE_WEST], 0.25, 0.5, 2 * 0.25 * 0.5 / 0.75),  # P < R, P + R < 1
+    ([_EAST, _NORTH, _WEST], 0.75, 1.0, 2 * 0.75 / 1.75),
+    ([_EAST, _NORTH, _WEST, _SOUTH, _GONE_WEST, _GONE_SOUTH], 1.0, 0.0, 0.0),
+    ([], 0.0, 1.0, 0.0),
+    ([_GONE_WEST, _GONE_SOUTH], 0.0, 0.0, 0.0),  # neither: F1 0, not 0/0
+])
+def test_preservation_rejection_and_f1_are_the_documented_shares(
+        fars: list, preservation: float, rejection: float, f1: float) -> None:
+    """docs/metrics.md: preservation, the share of the present surface points within tol of
+    the map; rejection, the share of the removed ones not within it; map_f1, 2·P·R/(P + R)."""
+    got = map_metrics(np.array(fars).reshape(-1, 4), _four_walls_and_a_removed_box(), 0.25)
+    assert (got["preservation"], got["rejection"]) == (preservation, rejection)
+    assert got["map_f1"] == pytest.approx(f1, rel=1e-15, abs=0)
+
+
+def test_f1_is_preservation_before_anything_was_removed_and_nan_shares_of_nothing() -> None:
+    """No removed surface seen: rejection NaN and map_f1 = preservation; no present surface
+    seen: preservation NaN."""
+    truth = GroundTruth((0.0, 0.0, 10.0, 10.0))
+    for k in range(4):
+        truth.observe(_beam(5.0), Pose2D(5.0, 5.0, k * math.pi / 2))
+    got = map_metrics(np.array([_EAST, _NORTH]), truth, 0.25)
+    assert got["preservation"] == 0.5 == got["map_f1"] and math.isnan(got["rejection"])
+
+    nothing = GroundTruth((0.0, 0.0, 10.0, 10.0))
+    got = map_metrics(np.array([_EAST]), nothing, 0.25)
+    assert math.isnan(got["preservation"]) and math.isnan(got["rejection"])
 
 
 def test_the_worked_example_of_docs_metrics() -> None:
