@@ -533,9 +533,16 @@ def test_preservation_rejection_and_f1_are_the_documented_shares(
         fars: list, preservation: float, rejection: float, f1: float) -> None:
     """docs/metrics.md: preservation, the share of the present surface points within tol of
     the map; rejection, the share of the removed ones not within it; map_f1, 2·P·R/(P + R)."""
-    got = map_metrics(np.array(fars).reshape(-1, 4), _four_walls_and_a_removed_box(), 0.25)
+    truth, fars = _four_walls_and_a_removed_box(), np.array(fars).reshape(-1, 4)
+    got = map_metrics(fars, truth, 0.25)
     assert (got["preservation"], got["rejection"]) == (preservation, rejection)
     assert got["map_f1"] == pytest.approx(f1, rel=1e-15, abs=0)
+    # and the area metrics with the gap given and none, the phantoms at the truth's tol
+    obstacles = truth.boxes()
+    assert got["false_occupied_area"] == false_occupied_area(fars, obstacles, truth.bounds, 0.25)
+    assert got["false_occupied_area_raw"] == false_occupied_area(fars, obstacles, truth.bounds,
+                                                                 0.0)
+    assert got["phantom_fars"] == phantom_count(fars, obstacles, truth.bounds, truth.tol)
 
 
 def test_f1_is_preservation_before_anything_was_removed_and_nan_shares_of_nothing() -> None:
@@ -558,6 +565,27 @@ def test_the_worked_example_of_docs_metrics() -> None:
     assert false_occupied_area(far, obstacle, bounds, 0.25) == pytest.approx(0.75, abs=1e-12)
     assert false_occupied_area(far, obstacle, bounds, 0.0) == pytest.approx(0.5, abs=1e-12)
     assert phantom_count(far, obstacle, bounds, 0.05) == 0
+
+
+def test_a_scan_of_one_direction_is_judged_on_its_beam() -> None:
+    """A scan whose beams share one angle (increment 0, as the log contract allows): the beam
+    crosses the FAR on its free part, and 1 m of its 3 − tol m lies inside it."""
+    scan = Scan(0, np.array([3.0]), 0.0, 0.0, 0.0, 8.0, "laser")
+    got = beam_metrics(np.array([[1.0, -0.5, 2.0, 0.5]]), scan, Pose2D(0.0, 0.0, 0.0), 0.05)
+    assert (got["beam_contradiction"], got["hit_coverage"]) == (1.0, 0.0)
+    assert got["free_intrusion"] == pytest.approx(1.0 / 2.95, rel=1e-12)
+
+
+@pytest.mark.parametrize(("sensor", "heading"), [((1.0, 0.0), math.pi), ((2.25, 0.0), 0.0),
+                                                 ((1.5, -1.25), -math.pi / 2),
+                                                 ((1.5, 1.25), math.pi / 2)])
+def test_a_return_at_a_sensor_exactly_tol_from_a_far_is_within_tol(sensor: tuple,
+                                                                   heading: float) -> None:
+    """The sensor exactly tol from a side of the FAR (each in turn, exact in binary) and a
+    return of range 0 on a beam pointing away: the return is within tol of the FAR."""
+    scan = Scan(0, np.array([0.0]), 0.0, 0.01, 0.0, 8.0, "laser")
+    got = beam_metrics(np.array([[1.25, -1.0, 2.0, 1.0]]), scan, Pose2D(*sensor, heading), 0.25)
+    assert got["hit_coverage"] == 1.0
 
 
 def _free_intrusion_by_shapely(fars, scan, pose, tol, reach) -> float:
