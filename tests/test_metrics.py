@@ -588,6 +588,21 @@ def test_a_return_at_a_sensor_exactly_tol_from_a_far_is_within_tol(sensor: tuple
     assert got["hit_coverage"] == 1.0
 
 
+@pytest.mark.parametrize(("far", "tol"), [((1.25, -1.0, 2.0, 1.0), 0.25),
+                                         ((1.0, -0.5, 3.0, 0.5), 0.25),
+                                         ((0.5, 0.0, 1.5, 1.0), 0.125)])
+def test_a_beam_along_the_edge_of_a_far_grown_by_tol_is_judged(far: tuple, tol: float) -> None:
+    """A 360-beam scan whose first beam runs exactly along the top edge of the FAR grown by
+    tol (the box's last direction from the sensor): its return over the FAR, exactly tol from
+    it (all exact in binary), is within tol."""
+    x0, _, x1, y1 = far
+    ranges = np.full(360, np.inf)
+    ranges[0] = (x0 + x1) / 2
+    scan = Scan(0, ranges, 0.0, 2 * math.pi / 360, 0.0, 8.0, "laser")
+    got = beam_metrics(np.array([far]), scan, Pose2D(0.0, y1 + tol, 0.0), tol)
+    assert got["hit_coverage"] == 1.0
+
+
 def _free_intrusion_by_shapely(fars, scan, pose, tol, reach) -> float:
     """The brute force: each beam's free segment as a shapely line, its length inside the
     union of the boxes as polygons."""
