@@ -584,6 +584,8 @@ def map_metrics(fars: np.ndarray, truth: GroundTruth, gap: float) -> dict[str, f
         else float("nan")
     if np.isnan(rejection):
         f1 = preservation
+    elif np.isnan(preservation):  # 2·P·R/(P + R) of no present surface: unknown, not 0
+        f1 = float("nan")
     elif preservation + rejection > 0:
         f1 = 2 * preservation * rejection / (preservation + rejection)
     else:

@@ -547,7 +547,7 @@ def test_preservation_rejection_and_f1_are_the_documented_shares(
 
 def test_f1_is_preservation_before_anything_was_removed_and_nan_shares_of_nothing() -> None:
     """No removed surface seen: rejection NaN and map_f1 = preservation; no present surface
-    seen: preservation NaN."""
+    seen: preservation NaN, and so map_f1."""
     truth = GroundTruth((0.0, 0.0, 10.0, 10.0))
     for k in range(4):
         truth.observe(_beam(5.0), Pose2D(5.0, 5.0, k * math.pi / 2))
@@ -557,6 +557,14 @@ def test_f1_is_preservation_before_anything_was_removed_and_nan_shares_of_nothin
     nothing = GroundTruth((0.0, 0.0, 10.0, 10.0))
     got = map_metrics(np.array([_EAST]), nothing, 0.25)
     assert math.isnan(got["preservation"]) and math.isnan(got["rejection"])
+
+    only_removed = GroundTruth((0.0, 0.0, 10.0, 10.0))  # saw a box only, which then went
+    only_removed.apply(WorldUpdate(0, {"gone": (7.0, 7.0, 8.0, 8.0)}, ()))
+    only_removed.observe(_beam(2.0), Pose2D(5.0, 7.5, 0.0))
+    only_removed.apply(WorldUpdate(1, {}, ("gone",)))
+    got = map_metrics(np.array([_EAST]), only_removed, 0.25)
+    assert got["rejection"] == 1.0 and math.isnan(got["preservation"])
+    assert math.isnan(got["map_f1"])  # 2·P·R/(P + R) with P unknown, not a worst score of 0
 
 
 def test_the_worked_example_of_docs_metrics() -> None:
