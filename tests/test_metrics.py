@@ -611,6 +611,17 @@ def test_a_beam_along_the_edge_of_a_far_grown_by_tol_is_judged(far: tuple, tol: 
     assert got["hit_coverage"] == 1.0
 
 
+def test_a_reading_at_range_max_is_a_return_and_one_beyond_it_is_not() -> None:
+    """A beam through a FAR, its reading exactly range_max: a return (its free part crosses
+    the FAR, the hit is judged); a finite reading past range_max is a no-return, left out of
+    both, like the ground truth's surface points."""
+    far, sensor = np.array([[1.0, -0.5, 2.0, 0.5]]), Pose2D(0.0, 0.0, 0.0)
+    at = beam_metrics(far, _beam(4.0, range_max=4.0), sensor, 0.05)
+    assert (at["beam_contradiction"], at["hit_coverage"]) == (1.0, 0.0)
+    beyond = beam_metrics(far, _beam(4.5, range_max=4.0), sensor, 0.05)
+    assert math.isnan(beyond["beam_contradiction"]) and math.isnan(beyond["hit_coverage"])
+
+
 def _free_intrusion_by_shapely(fars, scan, pose, tol, reach) -> float:
     """The brute force: each beam's free segment as a shapely line, its length inside the
     union of the boxes as polygons."""
