@@ -618,8 +618,18 @@ def test_a_reading_at_range_max_is_a_return_and_one_beyond_it_is_not() -> None:
     far, sensor = np.array([[1.0, -0.5, 2.0, 0.5]]), Pose2D(0.0, 0.0, 0.0)
     at = beam_metrics(far, _beam(4.0, range_max=4.0), sensor, 0.05)
     assert (at["beam_contradiction"], at["hit_coverage"]) == (1.0, 0.0)
+    assert at["free_intrusion"] == pytest.approx(1.0 / 3.95, rel=1e-12)  # free to r - tol
     beyond = beam_metrics(far, _beam(4.5, range_max=4.0), sensor, 0.05)
     assert math.isnan(beyond["beam_contradiction"]) and math.isnan(beyond["hit_coverage"])
+    assert beyond["free_intrusion"] == pytest.approx(1.0 / 8.0, rel=1e-12)  # free to reach
+
+
+def test_a_free_part_that_ends_where_a_far_begins_does_not_cross_it() -> None:
+    """The free part is [0, r − tol]: ending exactly on the FAR's near side (2.25 − 0.25 = 2,
+    exact in binary) it touches the FAR but does not cross it; a hair longer, it does."""
+    far, sensor = np.array([[2.0, -0.5, 3.0, 0.5]]), Pose2D(0.0, 0.0, 0.0)
+    assert beam_metrics(far, _beam(2.25), sensor, 0.25)["beam_contradiction"] == 0.0
+    assert beam_metrics(far, _beam(2.25 + 1e-9), sensor, 0.25)["beam_contradiction"] == 1.0
 
 
 def _free_intrusion_by_shapely(fars, scan, pose, tol, reach) -> float:
