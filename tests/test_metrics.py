@@ -632,6 +632,19 @@ def test_a_free_part_that_ends_where_a_far_begins_does_not_cross_it() -> None:
     assert beam_metrics(far, _beam(2.25 + 1e-9), sensor, 0.25)["beam_contradiction"] == 1.0
 
 
+@pytest.mark.parametrize(("sensor_y", "far", "inside"), [
+    (-0.5, (1.0, -0.5, 2.0, 0.5), 1.0),  # along the bottom edge: in the closed box
+    (0.5, (1.0, -0.5, 2.0, 0.5), 1.0),  # along the top edge
+    (0.0, (1.0, -1.0, 2.0, -1e-3), 0.0),  # a hair above the box, within the window's slack
+])
+def test_free_intrusion_of_a_beam_parallel_to_a_far_edge(sensor_y: float, far: tuple,
+                                                         inside: float) -> None:
+    """A beam along +x (its y step exactly 0): on the line of a FAR's edge its free part runs
+    inside the closed FAR for the FAR's width; beside the FAR, not at all."""
+    got = beam_metrics(np.array([far]), _beam(3.0), Pose2D(0.0, sensor_y, 0.0), 0.05)
+    assert got["free_intrusion"] == pytest.approx(inside / 2.95, rel=1e-12, abs=0)
+
+
 def _free_intrusion_by_shapely(fars, scan, pose, tol, reach) -> float:
     """The brute force: each beam's free segment as a shapely line, its length inside the
     union of the boxes as polygons."""
