@@ -636,6 +636,7 @@ def test_a_free_part_that_ends_where_a_far_begins_does_not_cross_it() -> None:
     (-0.5, (1.0, -0.5, 2.0, 0.5), 1.0),  # along the bottom edge: in the closed box
     (0.5, (1.0, -0.5, 2.0, 0.5), 1.0),  # along the top edge
     (0.0, (1.0, -1.0, 2.0, -1e-3), 0.0),  # a hair above the box, within the window's slack
+    (0.0, (0.5, -1.0, 2.0, -1e-3), 0.0),  # the same from nearer its near side
 ])
 def test_free_intrusion_of_a_beam_parallel_to_a_far_edge(sensor_y: float, far: tuple,
                                                          inside: float) -> None:
