@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import example, given, settings
@@ -277,15 +279,18 @@ def test_indexed_equals_full_search_with_cd_operations(rho: float, ops: list) ->
 def test_indexed_equals_full_search_through_index_rebuilds(monkeypatch) -> None:
     """Thousands of small categories overflow the index's pool again and again; each rebuild
     files every category afresh, in every cell of its reach span, and learning goes on the
-    same as the full search."""
+    same as the full search; the count of candidates examined goes on across rebuilds."""
     rebuilds = []
     rebuild = PAFARTNA._rebuild_index
     monkeypatch.setattr(PAFARTNA, "_rebuild_index", lambda net: (rebuilds.append(net.n_categories),
                                                                  rebuild(net)))
     points = np.random.default_rng(11).uniform(0, 1, (3000, 2))
     fast, slow = PAFARTNA(rho=0.995), PAFARTNA(rho=0.995, index=False)
+    examined = 0
     for x in points:
         assert fast.learn(x) == slow.learn(x)
+        assert fast.candidates_examined >= examined
+        examined = fast.candidates_examined
     assert len(rebuilds) > 5 and rebuilds[-1] > 1000
     _assert_same(fast, slow)
     _assert_index(fast)
@@ -457,6 +462,47 @@ def test_cd_operations_refuse_boxes_that_break_4_or_5(lower, upper, message) -> 
         net.direct_create(lower, upper)
     assert net.n_categories == 1
     assert net.weights[0].tolist() == [0.2, 0.2, 1 - 0.3, 1 - 0.3]
+
+
+@pytest.mark.parametrize(
+    ("lower", "upper", "message"),
+    [
+        ([0.1, 0.1], [0.5, 0.5],
+         "box size 0.8 exceeds (1 - rho)·M = 0.4: it breaks the size bound (5)"),
+        ([-0.1, 0.1], [0.0, 0.2], "box [[-0.1, 0.1], [0.0, 0.2]] leaves [0, 1]^M: its weights "
+                                  "break (4)"),
+        ([0.3, 0.3], [0.2, 0.4], "lower corner [0.3, 0.3] exceeds upper corner [0.2, 0.4]"),
+        ([0.3, np.nan], [0.3, 0.4], "lower must be finite, got [0.3, nan]"),
+        ([0.3, 0.3], [0.3, np.inf], "upper must be finite, got [0.3, inf]"),
+        ([0.3], [0.4], "lower must have shape (2,), got (1,)"),
+        ([0.3, 0.3], [0.4], "upper must have shape (2,), got (1,)"),
+    ],
+)
+def test_a_refused_box_says_which_rule_it_breaks_in_full(lower, upper, message) -> None:
+    """The whole message, so that a user can act on it: the numbers, the rule, eq. (4)/(5)."""
+    net = PAFARTNA(rho=0.8)
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        net.direct_create(lower, upper)
+
+
+@pytest.mark.parametrize(("lower", "upper"), [
+    ([0.0, 0.0], [0.0, 0.0]),  # weights (0, 0, 1, 1): on the edges of (4)
+    ([1.0, 1.0], [1.0, 1.0]),  # (1, 1, 0, 0)
+    ([0.25, 0.25], [0.5, 0.5]),  # size 0.5 = (1 - rho)·M exactly: on the edge of (5)
+])
+def test_boxes_on_the_edges_of_4_and_5_are_taken(lower, upper) -> None:
+    net = PAFARTNA(rho=0.75)
+    j = net.direct_create(lower, upper)
+    assert net.rectangles()[j].tolist() == [lower, upper]
+
+
+def test_a_refused_input_names_its_first_row_out_of_the_unit_square() -> None:
+    net = PAFARTNA(rho=0.8)
+    for inputs, message in (([[0.0, 0.5], [0.2, 1.5], [-1.0, 0.5]],
+                             "input row 1 = [0.2, 1.5] is not in [0, 1]^2"),
+                            ([[0.1, 0.2, 0.3]], "inputs must have shape (n, 2), got (1, 3)")):
+        with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+            net.learn_many(np.array(inputs))
 
 
 def test_bad_category_index_is_refused() -> None:
