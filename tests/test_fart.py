@@ -498,7 +498,7 @@ def test_boxes_on_the_edges_of_4_and_5_are_taken(lower, upper) -> None:
 
 def test_a_refused_input_names_its_first_row_out_of_the_unit_square() -> None:
     net = PAFARTNA(rho=0.8)
-    for inputs, message in (([[0.0, 0.5], [0.2, 1.5], [-1.0, 0.5]],
+    for inputs, message in (([[0.0, 1.0], [0.2, 1.5], [-1.0, 0.5]],  # 0 and 1 are in it
                              "input row 1 = [0.2, 1.5] is not in [0, 1]^2"),
                             ([[0.1, 0.2, 0.3]], "inputs must have shape (n, 2), got (1, 3)")):
         with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
@@ -509,8 +509,15 @@ def test_bad_category_index_is_refused() -> None:
     net = PAFARTNA(rho=0.8)
     net.learn([0.1, 0.1])
     for j in (-1, 1, 1.0):
-        with pytest.raises(ValueError, match="category index"):
+        with pytest.raises(ValueError,
+                           match=f"^{re.escape(f'category index must be in 0..0, got {j!r}')}$"):
             net.prune(j)
+
+
+def test_a_network_shows_its_parameters_and_size() -> None:
+    net = PAFARTNA(rho=0.8)
+    net.learn([0.1, 0.1])
+    assert repr(net) == "PAFARTNA(dim=2, rho=0.8, alpha=0.001, n_categories=1, index=True)"
 
 
 @pytest.mark.parametrize(("stream", "rho"), [("uniform", 0.9), ("uniform", 0.97),

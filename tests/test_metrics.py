@@ -646,6 +646,23 @@ def test_free_intrusion_of_a_beam_parallel_to_a_far_edge(sensor_y: float, far: t
     assert got["free_intrusion"] == pytest.approx(inside / 2.95, rel=1e-12, abs=0)
 
 
+@pytest.mark.parametrize(("short", "tol"), [(0.02, 0.05), (0.25, 0.25)])
+def test_a_beam_with_no_free_part_is_left_out_of_beam_contradiction(short: float,
+                                                                   tol: float) -> None:
+    """Of two returns, one crossing a FAR and one no farther than tol (no free part to
+    judge, exactly tol included): the contradiction is the first's alone."""
+    scan = Scan(0, np.array([3.0, short]), 0.0, math.pi / 2, 0.0, 8.0, "laser")
+    got = beam_metrics(np.array([[1.0, -0.5, 2.0, 0.5]]), scan, Pose2D(0.0, 0.0, 0.0), tol)
+    assert got["beam_contradiction"] == 1.0
+
+
+def test_free_intrusion_of_less_than_a_metre_of_free_beam() -> None:
+    """A share of any free length, however short: 0.1 m of the 0.45 m free part."""
+    got = beam_metrics(np.array([[0.1, -0.5, 0.2, 0.5]]), _beam(0.5), Pose2D(0.0, 0.0, 0.0),
+                       0.05)
+    assert got["free_intrusion"] == pytest.approx(0.1 / 0.45, rel=1e-12)
+
+
 def _free_intrusion_by_shapely(fars, scan, pose, tol, reach) -> float:
     """The brute force: each beam's free segment as a shapely line, its length inside the
     union of the boxes as polygons."""
