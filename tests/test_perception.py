@@ -991,3 +991,16 @@ def test_the_scan_kernel_is_the_python_it_is_written_in() -> None:
         r = np.where(rng.random(n) < 0.2, np.inf, rng.uniform(0.3, 3.0, n))
         args = (r, -0.3, math.radians(1.0), 0.1, -0.2, 0.4, 0.2, 3.5, True, True, 0.1)
         assert np.array_equal(_scan_points(*args), _scan_points.py_func(*args))
+
+
+def test_a_point_far_seen_past_by_a_hair_more_than_the_margin_is_pruned() -> None:
+    """A FAR of one point (a category that learned one point) and the beam through it
+    returning 1e-10 m past it plus the margin: free, so pruned, by the fast path as by the
+    full analysis (the fast test's tolerance only ever widens what it lets through)."""
+    rects = np.array([[2.0, 0.0, 2.0, 0.0]])
+    scan = Scan(0, np.array([0.5, 2.0 + PARAMS.removal_margin + 1e-10, 0.5]), -0.01, 0.01, 0.0,
+                4.0, "laser")
+    sensor = Pose2D(0.0, 0.0, 0.0)
+    assert [(d.index, d.action) for d in removal_decisions(rects, scan, sensor, PARAMS)] == \
+        [(0, PRUNE)]
+    _assert_decided_as_by_the_full_analysis(rects, scan, sensor)
