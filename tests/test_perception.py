@@ -1004,3 +1004,17 @@ def test_a_point_far_seen_past_by_a_hair_more_than_the_margin_is_pruned() -> Non
     assert [(d.index, d.action) for d in removal_decisions(rects, scan, sensor, PARAMS)] == \
         [(0, PRUNE)]
     _assert_decided_as_by_the_full_analysis(rects, scan, sensor)
+
+
+def test_a_far_behind_a_coarse_scan_seen_past_by_its_last_beam_only_is_cut() -> None:
+    """Five beams 1.5 rad apart: a 6 rad aperture, whose footprints (7.5 rad) the footprint
+    test reads as a full circle. A FAR behind the sensor, its centre past the first beam's
+    side of the gap between the last beam and the first: only the last beam sees past it,
+    and the FAR's part in the last sector is cut off as by the full analysis."""
+    rects = np.array([[-1.0, -0.8, -0.6, 0.5]])
+    scan = Scan(0, np.array([0.1, 0.1, 0.1, 0.1, np.inf]), -3.0, 1.5, 0.0, 4.0, "laser")
+    sensor = Pose2D(0.0, 0.0, 0.0)
+    params = dataclasses.replace(PARAMS, perceptual_range=4.0)
+    assert [d.action for d in removal_decisions(rects, scan, sensor, params)] in (
+        [SHRINK], [SPLIT], [PRUNE])
+    _assert_decided_as_by_the_full_analysis(rects, scan, sensor, params)
