@@ -1018,3 +1018,16 @@ def test_a_far_behind_a_coarse_scan_seen_past_by_its_last_beam_only_is_cut() -> 
     assert [d.action for d in removal_decisions(rects, scan, sensor, params)] in (
         [SHRINK], [SPLIT], [PRUNE])
     _assert_decided_as_by_the_full_analysis(rects, scan, sensor, params)
+
+
+def test_a_far_the_sensor_stands_in_seen_past_within_a_metre_is_cut_as_by_the_full_analysis(
+        ) -> None:
+    """A thin FAR along a wall the robot now stands in (its nearest point is the sensor, 0 m
+    away) and every beam returning 0.9 m off, past the FAR's part in the sector along it
+    (the heading turned 15° so that the FAR lies along the middle of a sector): the fast path
+    lets it through and it is cut, as by the full analysis."""
+    rects = np.array([[-0.3, -0.01, 0.8, 0.01]])
+    scan = Scan(0, np.full(360, 0.9), -math.pi, 2 * math.pi / 360, 0.0, 4.0, "laser")
+    sensor = Pose2D(0.0, 0.0, math.radians(15.0))
+    assert [d.action for d in removal_decisions(rects, scan, sensor, PARAMS)] != []
+    _assert_decided_as_by_the_full_analysis(rects, scan, sensor)
