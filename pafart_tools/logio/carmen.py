@@ -40,7 +40,7 @@ from numba import njit
 from ..errors import ConfigError, LogError
 from ..inputs import regular_file
 from ..types import Pose2D, Scan, StepBatch
-from .validate import MIN_BEAM_SPACING
+from .validate import beam_spacing_taken
 from .writer import LogWriter
 
 __all__ = ["CarmenScan", "CarmenSummary", "import_carmen", "parse_carmen"]
@@ -230,7 +230,7 @@ def _parse_laser(kind: str, v: np.ndarray, max_range: float):
     rest = v[10 + n + m :]
     limit = min(laser_max, max_range) if laser_max > 0 else max_range
     increment = res if n < 2 else fov / (n - 1)
-    if 0 < abs(increment) < MIN_BEAM_SPACING:
+    if not beam_spacing_taken(increment):  # finite: fov and res are
         raise ValueError("laser geometry")
     if kind == "ROBOTLASER1":
         if len(rest) != 14:

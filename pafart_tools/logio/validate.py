@@ -13,8 +13,8 @@ from ..errors import LogError
 from ..inputs import finite_number, is_box
 from ..types import Pose2D, Scan
 
-__all__ = ["check_event", "check_metadata", "check_pose", "check_scan", "check_world",
-           "scan_problem"]
+__all__ = ["beam_spacing_taken", "check_event", "check_metadata", "check_pose", "check_scan",
+           "check_world", "scan_problem"]
 
 _MAX_SPAN_M = 1e6  # a world wider than 1000 km is a unit error, not a building
 _MAX_TRIALS = 1_000_000
@@ -128,6 +128,12 @@ def check_event(kind: Any, data: Any, stamp_ns: int, path: Path) -> None:
             raise _fail(path, where, "'removed' must be a list of obstacle ids")
 
 
+def beam_spacing_taken(spacing: float) -> bool:
+    """Whether beams ``spacing`` rad apart are ones code can use: all one direction (0), or
+    at least MIN_BEAM_SPACING apart. The one rule for logs, imports and scenarios."""
+    return spacing == 0 or abs(spacing) >= MIN_BEAM_SPACING
+
+
 def scan_problem(scan: Scan) -> str | None:
     """What makes a scan's geometry one no code can use, or None: angles not finite, a
     nonzero spacing under a microradian (the perception's sectors divide by it), more than
@@ -135,7 +141,7 @@ def scan_problem(scan: Scan) -> str | None:
     start, spacing, n = scan.angle_min, scan.angle_increment, len(scan.ranges_m)
     if not (math.isfinite(start) and abs(start) <= _MAX_ANGLE):
         return f"angle_min must be finite and within ±{_MAX_ANGLE:.4g} rad, got {start:g}"
-    if not (math.isfinite(spacing) and (spacing == 0 or abs(spacing) >= MIN_BEAM_SPACING)):
+    if not (math.isfinite(spacing) and beam_spacing_taken(spacing)):
         return (f"angle_increment must be 0 or finite of at least {MIN_BEAM_SPACING:g} rad, got "
                 f"{spacing:g}")
     if abs(spacing) * max(n - 1, 0) > _MAX_APERTURE:

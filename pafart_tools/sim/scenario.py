@@ -18,7 +18,7 @@ from typing import Any
 
 from ..errors import ConfigError, ScenarioError
 from ..inputs import regular_file
-from ..logio.validate import MIN_BEAM_SPACING
+from ..logio.validate import MIN_BEAM_SPACING, beam_spacing_taken
 from ..models import available_models
 from ..scenarios import builtin_scenarios, resolve_scenario
 
@@ -387,7 +387,7 @@ def _sensors(check: _Checker, raw: Any) -> tuple[LaserSpec, IrSpec]:
     if aperture > 360:
         raise check.fail("sensors.laser.aperture", f"must be <= 360 degrees, got {aperture}")
     beams = int(check.number(lr.get("beams", 31), "sensors.laser.beams", integer=True, low=1))
-    if beams > 1 and math.radians(aperture) / (beams - 1) < MIN_BEAM_SPACING:
+    if beams > 1 and not beam_spacing_taken(math.radians(aperture) / (beams - 1)):
         raise check.fail("sensors.laser", f"{beams} beams over {aperture:g} degrees lie closer "
                          f"than the {MIN_BEAM_SPACING:g} rad a log's scan may have")
     mount = check.numbers(lr.get("mount", [0.0, 0.0, 0.0]), "sensors.laser.mount", 3)
