@@ -321,6 +321,21 @@ def test_fig5_object_inside_p0_keeps_the_far() -> None:
     assert removal_decisions(far, _scan(ranges), ORIGIN, PARAMS) == []
 
 
+def test_a_p0_exactly_min_cut_wide_is_cut_and_a_thinner_one_is_not() -> None:
+    """``min_cut`` is the thinnest P0 analysed, inclusive. Beams at ±0.25 rad put A's far edge
+    upright at x_e, and a FAR from x_e − min_cut to past A has a P0 exactly min_cut wide (in
+    binary: x_e lies in [2, 4), where 0.25 is a whole number of ulps); a hair thinner, none."""
+    params = dataclasses.replace(PARAMS, perceptual_range=4.0, min_cut=0.25, sector_deg=90.0)
+    scan = Scan(0, np.full(3, np.inf), -0.25, 0.25, 0.0, 4.0, "laser")
+    x_e = laser_triangle(0.0, 0.0, 0.0, -0.25, 0.25, 4.0)[1, 0]
+    far = np.array([[x_e - 0.25, -0.1, x_e + 0.5, 0.1]])
+    assert x_e - far[0, 0] == 0.25
+    [d] = removal_decisions(far, scan, ORIGIN, params)
+    assert d.action == SHRINK and d.keep == (x_e, -0.1, x_e + 0.5, 0.1)
+    far[0, 0] = math.nextafter(far[0, 0], math.inf)
+    assert removal_decisions(far, scan, ORIGIN, params) == []
+
+
 def _reference_decisions(rects, scan: Scan, sensor: Pose2D, params: PerceptionParams):
     """Section V written again from the paper, with shapely and plain math, sector by sector:
     a FAR inside the sector's triangle A whose slice Γ is free is pruned; else its largest
@@ -715,6 +730,22 @@ def test_a_far_across_the_gap_behind_a_partial_aperture_is_decided_as_by_the_ful
     size = distance * math.tan(half_width * step)
     rects = np.array([[*(middle - size), *(middle + size)]])
     _assert_decided_as_by_the_full_analysis(rects, scan, Pose2D(0.0, 0.0, heading))
+
+
+def test_a_far_across_the_gap_of_a_coarse_partial_aperture_is_cut_by_the_far_side() -> None:
+    """Four beams 1.5 rad apart from 1.5 rad (the last at 6 rad, just short of a turn): a tall
+    FAR in front of the sensor spans the gap from beam 0's side and reaches past the last beam,
+    which alone is free. The footprint window on the gap's far side must hold the last beam: the
+    full analysis cuts the FAR back to the aperture's edge (a window started at
+    ``(other − width − half_step) · step``, not ``/ step``, missed it and kept the FAR)."""
+    ranges = np.array([0.0, 0.0, 0.0, np.inf])
+    scan = Scan(0, ranges, 1.5, 1.5, 0.0, 4.0, "laser")
+    rects = np.array([[0.5, -0.2, 0.6, 1.2]])
+    params = dataclasses.replace(PARAMS, perceptual_range=4.0)
+    [d] = removal_decisions(rects, scan, ORIGIN, params)
+    assert d.action == SHRINK and d.keep[0] == 0.5 and d.keep[2:] == (0.6, 1.2)
+    assert math.isclose(d.keep[1], 0.6 * math.tan(6.0 - 2 * math.pi), rel_tol=1e-9)
+    _assert_decided_as_by_the_full_analysis(rects, scan, ORIGIN, params)
 
 
 @pytest.mark.parametrize("along_x", [True, False])
