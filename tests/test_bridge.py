@@ -212,6 +212,11 @@ R5_OK = " ".join(["1.5"] * 5)
     "FLASER 0 1.0 2.0 0.5 1.0 2.0 0.5 10.0 host 10.0",                    # no beams
     f"ROBOTLASER1 0 -1.5 1e-30 0.78 8.0 0.01 0 5 {R5_OK} 0 3.0 4.0 1.0 2.9 4.0 1.0 "
     "0.1 0.0 0.5 0.3 0.0 13.0 host 13.0",                                 # beams 2.5e-31 apart
+    # control characters, which str.split (not the number scan) splits at: a word between two
+    # ranges, with a number of 17 digits (parsed by float) last on the line, crashed the
+    # import; one inside a range read its first half, 1.5, and took the line
+    f"FLASER 5 1.5 \x1c\x1c {R5_OK} 1.0 2.0 0.5 1.0 2.0 0.5 10.0 host 10.0000000000000001",
+    "FLASER 5 1.5\x0c2.5 1.5 1.5 1.5 1.5 1.0 2.0 0.5 1.0 2.0 0.5 10.0 host 10.0",
 ])
 def test_hostile_carmen_fields_are_skipped_with_their_line(tmp_path: Path, line: str) -> None:
     good = f"FLASER 5 {R5_OK} 1.0 2.0 0.5 1.0 2.0 0.5 11.0 host 11.0"

@@ -186,6 +186,16 @@ def _scan_numbers(buf, values, exact, line_of):
     return n
 
 
+_SEPARATORS = re.compile(r"[ \t\r\n]+")
+
+
+def _tokens(line: str) -> list[str]:
+    """A line's tokens as ``_scan_numbers`` splits it: at spaces, tabs and line ends only.
+    ``str.split`` also splits at control characters such as \\x1c and \\x0c, and its k-th
+    token would then be another number than the scan's (or none)."""
+    return [t for t in _SEPARATORS.split(line) if t]
+
+
 def _numbers_many(lines: list[str]) -> list[np.ndarray]:
     """Every line's tokens as float64 (NaN for words), equal to ``float(token)``; one scan
     over the joined text, so the per-line cost is a slice."""
@@ -200,7 +210,7 @@ def _numbers_many(lines: list[str]) -> list[np.ndarray]:
         for k in np.flatnonzero(~exact):
             first = int(np.searchsorted(line_of, line_of[k]))
             try:
-                values[k] = float(lines[line_of[k]].split()[k - first])
+                values[k] = float(_tokens(lines[line_of[k]])[k - first])
             except ValueError:
                 values[k] = np.nan
     cuts = np.searchsorted(line_of, np.arange(1, len(lines)))
