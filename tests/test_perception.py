@@ -732,6 +732,35 @@ def test_a_far_across_the_gap_behind_a_partial_aperture_is_decided_as_by_the_ful
     _assert_decided_as_by_the_full_analysis(rects, scan, Pose2D(0.0, 0.0, heading))
 
 
+@pytest.mark.parametrize("side", ["low", "high"])
+def test_a_remainder_exactly_min_cut_wide_is_kept(side: str) -> None:
+    """A remainder of P0's cut is kept when at least ``min_cut`` wide, inclusive. The FAR's
+    side is placed exactly min_cut past P0's end as the kernel computes it (P0's ends do not
+    depend on the FAR's extent along the cut): beyond the far edge of A (high), or before
+    A's apex narrows below the FAR's height (low); a hair less, and the FAR is pruned."""
+    params = dataclasses.replace(PARAMS, perceptual_range=3.5, min_cut=0.25, sector_deg=90.0)
+    scan = Scan(0, np.full(3, np.inf), -0.25, 0.25, 0.0, 4.0, "laser")
+    tri = laser_triangle(0.0, 0.0, 0.0, -0.25, 0.25, 3.5)  # A's far edge at x = 3.39
+    far = [0.1, -0.1, 1.0, 0.1] if side == "low" else [2.0, -0.1, 5.0, 0.1]
+    clo, _, chi, _, axis = largest_inner_subrect(tri, *far)
+    assert axis == 0
+    if side == "low":
+        far[0] = clo - 0.25
+        assert clo - far[0] == 0.25
+    else:
+        far[2] = chi + 0.25
+        assert far[2] - chi == 0.25
+    [d] = removal_decisions(np.array([far]), scan, ORIGIN, params)
+    kept = (far[0], -0.1, clo, 0.1) if side == "low" else (chi, -0.1, far[2], 0.1)
+    assert d.action == SHRINK and d.keep == kept
+    if side == "low":
+        far[0] = math.nextafter(far[0], math.inf)
+    else:
+        far[2] = math.nextafter(far[2], -math.inf)
+    [d] = removal_decisions(np.array([far]), scan, ORIGIN, params)
+    assert d.action == PRUNE
+
+
 def test_a_far_across_the_gap_of_a_coarse_partial_aperture_is_cut_by_the_far_side() -> None:
     """Four beams 1.5 rad apart from 1.5 rad (the last at 6 rad, just short of a turn): a tall
     FAR in front of the sensor spans the gap from beam 0's side and reaches past the last beam,
@@ -841,6 +870,26 @@ def test_sectors_of_the_smallest_and_degenerate_scans() -> None:
     assert sector_beams(3, -1.0, 90.0) == [(0, 1), (1, 2)]
     # an increment wider than a sector: each pair of beams one sector, none of a single beam
     assert sector_beams(3, 1.0, 30.0) == [(0, 1), (1, 2)]
+
+
+
+@pytest.mark.parametrize("beams, increment", [(1, 0.01), (5, 0.0)])
+def test_a_scan_without_sectors_changes_no_far(beams: int, increment: float) -> None:
+    """One beam, or beams all at one angle, make no sector: a FAR in front of them, every beam
+    free past it, is kept (the kernel is not asked: its footprint test divides by the
+    aperture)."""
+    scan = Scan(0, np.full(beams, np.inf), 0.0, increment, 0.0, 4.0, "laser")
+    assert removal_decisions(np.array([[1.0, -0.1, 1.2, 0.1]]), scan, ORIGIN, PARAMS) == []
+
+
+def test_returns_closer_than_min_range_occlude_and_one_at_it_is_free() -> None:
+    """``min_range`` is the nearest reliable return, inclusive: beams that return exactly at it
+    free a FAR nearer than it, beams that return closer (unreliable: no free space) keep it."""
+    params = dataclasses.replace(PARAMS, min_range=0.5)
+    far = np.array([[0.3, -0.05, 0.4, 0.05]])  # farthest corner 0.403 m, plus 0.05 margin
+    [d] = removal_decisions(far, _scan([0.5] * 31), ORIGIN, params)
+    assert d.action == PRUNE
+    assert removal_decisions(far, _scan([0.01] * 31), ORIGIN, params) == []
 
 
 @given(st.integers(2, 400), st.floats(1e-6, 1.0), st.floats(0.0, 300.0))
