@@ -164,20 +164,23 @@ def settle(answers: str) -> int:
     many. mutmut tests a survivor again whenever any test changed, ~100 s of CPU for one of
     perception's, and an equivalent mutant is one no test can kill: re-running the 63 answered
     so was ~2 CPU-hours of each session. A mutant whose line changed is a new one (untested).
-    Likewise a slow kill (a loop that never ends) answered "killed, slowly": tests added can only
-    kill it sooner, and each re-run costs the runner's time limit (300 s for fart's)."""
+    Likewise a slow kill (a loop that never ends: a timeout, or mutmut's 'suspicious') answered
+    "killed, slowly": tests added can only kill it sooner, and each re-run costs the runner's
+    time limit (300 s for fart's). A survivor answered so is run again."""
     from mutmut.cache import hash_of_tests
     known = pd.read_csv(answers, keep_default_na=False)
-    known = known[known.answer.str.startswith(("equivalent", "killed, slowly"))]
     db = sqlite3.connect(".mutmut-cache")
     rows = pd.read_sql_query(
         "select Mutant.id, SourceFile.filename as file, Line.line_number + 1 as line, "
-        "Mutant.\"index\", Line.line as text from Mutant join Line on Mutant.line = Line.id "
-        "join SourceFile on Line.sourcefile = SourceFile.id "
+        "Mutant.\"index\", Line.line as text, Mutant.status from Mutant "
+        "join Line on Mutant.line = Line.id join SourceFile on Line.sourcefile = SourceFile.id "
         "where Mutant.status in ('bad_survived', 'bad_timeout', 'ok_suspicious')", db)
     sources = {file: pathlib.Path(file).read_text() for file in rows.file.unique()}
     settled = _placed(rows, [sources[row.file] for row in rows.itertuples()]).merge(
         known, on=ANSWER_KEY)
+    survived = settled.status == "bad_survived"
+    settled = settled[(survived & settled.answer.str.startswith("equivalent")) |
+                      (~survived & settled.answer.str.startswith("killed, slowly"))]
     present = hash_of_tests(["tests"])
     with db:
         db.executemany("update Mutant set tested_against_hash = ? where id = ?",

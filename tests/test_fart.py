@@ -612,6 +612,24 @@ def test_the_pool_room_kept_for_one_filing_is_enough_when_every_bucket_moves(sho
     _assert_same(fast, slow)
 
 
+@pytest.mark.parametrize("rho", [0.875, 0.9375])
+def test_a_reach_box_a_hair_past_its_cells_is_filed_within_the_room_kept(rho: float) -> None:
+    """Where 2D·g is a whole number (D = 1/4 on 4 cells a side, 1/8 on 8), a point category's
+    reach box, 2D plus twice the slack wide, spans 4 cells a side when it starts a hair before
+    a cell boundary: ``_most``, the cells one filing may take (which the pool's room is kept
+    for), counts them (mutmut: the slack taken off, not added, counted 3 a side)."""
+    fast, slow = PAFARTNA(rho=rho), PAFARTNA(rho=rho, index=False)
+    point = np.full(2, 0.5 - 1e-10)
+    assert fast.direct_create(point, point) == slow.direct_create(point, point) == 0
+    x0, x1, y0, y1 = fast._span[0]
+    assert (x1 - x0 + 1, y1 - y0 + 1) == (4, 4)
+    assert fast._most >= 16
+    for x in np.random.default_rng(5).uniform(0.2, 0.8, (300, 2)):
+        assert fast.learn(x) == slow.learn(x)
+    _assert_index(fast)
+    _assert_same(fast, slow)
+
+
 @settings(max_examples=300, deadline=None)
 @given(size=st.floats(-5.0, 0.0).map(lambda e: 10.0**e), axes=st.sampled_from([1, 2, 3]))
 @example(size=1 / 1024, axes=2)  # the edge of the 1,024-cell cap
