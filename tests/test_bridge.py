@@ -230,6 +230,50 @@ def test_hostile_carmen_fields_are_skipped_with_their_line(tmp_path: Path, line:
     assert np.isfinite(steps[0].laser.ranges_m).all()
 
 
+def _flaser_log(path: Path, scans: int) -> Path:
+    ranges = " ".join(["2.5"] * 180)
+    path.write_text("".join(f"FLASER 180 {ranges} {k * 0.01:.2f} 0.0 0.0 {k * 0.01:.2f} 0.0 0.0 "
+                            f"{k * 0.1:.1f} host {k * 0.1:.1f}\n" for k in range(scans)))
+    return path
+
+
+def test_carmen_import_memory_does_not_grow_with_the_log(tmp_path: Path) -> None:
+    """The import streams the file (issue 13 measured 164 MB for the Intel log and 281 MB for
+    it ×10): Python's peak allocations for a log of 16,000 scans are those of 2,000, within
+    what the reorder buffer (1,024 scans) and a chunk hold (50 and 58 MB; read whole, 153 and
+    58)."""
+    import tracemalloc
+
+    peaks = []
+    for scans in (2000, 16000):
+        source = _flaser_log(tmp_path / f"{scans}.clf", scans)
+        tracemalloc.start()
+        summary = import_carmen(source, tmp_path / f"{scans}.mcap")
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+        assert summary.scans == scans
+    assert peaks[1] < 1.3 * peaks[0], peaks
+
+
+@pytest.mark.parametrize("content", ["random", "text"])
+def test_what_is_not_carmen_is_refused_from_its_first_bytes(tmp_path: Path, content: str) -> None:
+    """A big file that is not CARMEN (binary, or text without a CARMEN line in its first
+    256 kB) is refused in one line from its head, not read whole first (a 100 MB random file
+    took 999 MB and 10 s), and no output is written."""
+    bad = tmp_path / "big.clf"
+    if content == "random":
+        bad.write_bytes(np.random.default_rng(0).integers(0, 256, 4 << 20, dtype=np.uint8)
+                        .tobytes())
+    else:
+        bad.write_text("hello world 1 2 3\n" * (64 << 10) + _flaser_log(tmp_path / "t", 1)
+                       .read_text())
+    result = CliRunner().invoke(cli, ["import", "carmen", str(bad), "-o",
+                                      str(tmp_path / "o.mcap")])
+    assert result.exit_code == 2 and result.stderr.count("\n") == 1
+    assert "big.clf: not CARMEN text" in result.stderr
+    assert not (tmp_path / "o.mcap").exists()
+
+
 @pytest.mark.parametrize("param", ["robot_frontlaser_offset abc", "robot_frontlaser_offset 1e999",
                                    "robot_rearlaser_offset nan"])
 def test_non_numeric_params_the_import_uses_are_refused(tmp_path: Path, param: str) -> None:
