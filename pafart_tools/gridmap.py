@@ -45,6 +45,10 @@ class GridParams:
 
     def __post_init__(self) -> None:
         check_ranges(self, PARAMETER_RANGES)
+        if self.grid_clamp_min >= self.grid_clamp_max:  # else every cell sits at one clamp
+            raise ConfigError(f"parameters grid_clamp_min = {self.grid_clamp_min!r} and "
+                              f"grid_clamp_max = {self.grid_clamp_max!r}: the lower clamp must "
+                              "be below the upper")
 
 
 class GridModel:

@@ -175,6 +175,10 @@ def test_scenarios_out_of_range_are_refused(tmp_path: Path, text: str, says: str
     (["--every", "nan"], "--every"),
     (["--model", "grid", "--set", "grid_resolution=1e-9"], "[0.005, 100] m"),
     (["--set", "max_far_size=-1"], "(0, 100] m"), (["--set", "rho=2"], "rho"),
+    (["--model", "grid", "--set", "grid_clamp_min=0.9", "--set", "grid_clamp_max=0.2"],
+     "the lower clamp must be below the upper"),
+    (["--model", "grid", "--set", "grid_clamp_min=0.5", "--set", "grid_clamp_max=0.5"],
+     "grid_clamp_min = 0.5 and grid_clamp_max = 0.5"),
 ])
 def test_options_are_range_checked(smoke_log: Path, tmp_path: Path, args, says: str) -> None:
     result = CliRunner().invoke(cli, ["replay", str(smoke_log), "-o", str(tmp_path / "b"),
