@@ -1,4 +1,6 @@
-"""``--set name=value``: change fields of a parameter dataclass by name, with one clear error."""
+"""``--set name=value``: change fields of a parameter dataclass by name, with one clear error
+(naming the parameter, not the option: ``sweep --grid`` values and a notebook's settings come
+through here too)."""
 
 from __future__ import annotations
 
@@ -49,7 +51,7 @@ def _parse(name: str, value: Any, kind: type) -> Any:
             return float(value)
         if isinstance(value, kind):
             return value
-        raise ConfigError(f"--set {name}={value!r}: not a valid {kind.__name__}")
+        raise ConfigError(f"parameter {name} = {value!r}: not a valid {kind.__name__}")
     try:
         if kind is bool:
             if value.lower() not in _TRUE + _FALSE:
@@ -57,7 +59,8 @@ def _parse(name: str, value: Any, kind: type) -> Any:
             return value.lower() in _TRUE
         return kind(value)
     except ValueError:
-        raise ConfigError(f"--set {name}={value}: not a valid {kind.__name__}") from None
+        raise ConfigError(f"parameter {name} = {value!r}: not a valid {kind.__name__}"
+                          ) from None
 
 
 def check_ranges(params: object, ranges: Mapping[str, tuple[float, float, str]]) -> None:

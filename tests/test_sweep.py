@@ -111,6 +111,7 @@ def test_resume_keeps_what_was_done_with_the_same_parameters(client, smoke_log: 
     (["--grid", "nope=1,2"], "nope: not a parameter of pafartna"),
     (["--grid", "max_far_size"], "write name=v1,v2"),
     (["--grid", "max_far_size=0.3,0.3"], "a value is repeated"),
+    (["--grid", "rho=0.5,abc"], "parameter rho = 'abc': not a valid float"),  # not "--set"
     (["--set", "max_far_size=-1"], "max_far_size"),
     (["--model", "nonesuch"], "nonesuch"),
     (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "not both"),
