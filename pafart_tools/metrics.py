@@ -311,8 +311,10 @@ class GroundTruth:
         beams = len(scan.ranges_m)
         if 2 * (self._n_keys + beams) > len(self._table):  # keys hold half the table's slots
             self._rebuild(self._keys[: self._n_keys], 2 * (self._n_keys + beams))
+        ranges = np.ascontiguousarray(scan.ranges_m, dtype=np.float64)
+        ranges = np.where(ranges < scan.range_min, np.inf, ranges)  # no measurement (REP 117)
         self._n_keys = _observe_keys(
-            np.ascontiguousarray(scan.ranges_m, dtype=np.float64), scan.angle_min,
+            ranges, scan.angle_min,
             scan.angle_increment, scan.range_max, sensor.x, sensor.y, sensor.theta,
             self._boxes, self._box_labels, np.array(self.bounds), self.tol, self.quantum,
             self._cell_base,
@@ -758,13 +760,18 @@ def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float,
     ``beam_contradiction``: beams whose free part (sensor to ``tol`` short of the return)
     crosses F; ``hit_coverage``: returns within ``tol`` of F (no-return beams are left out of
     both); ``free_intrusion``: the share of the beams' free length inside F, no-returns counting
-    as free up to ``reach`` (the perceptual range).
+    as free up to ``reach`` (the perceptual range). Readings below ``range_min`` count in none.
     """
     scan = scan.counter_clockwise()
     fars = np.ascontiguousarray(fars, dtype=np.float64).reshape(-1, 4)
     r = np.ascontiguousarray(scan.ranges_m, dtype=np.float64)
+    # A reading below range_min is no measurement (REP 117): its beam counts in no metric. As a
+    # return at the sensor it has no free part; it is then taken out of the returns.
+    unmeasured = r < scan.range_min
+    r = np.where(unmeasured, 0.0, r)
     crossing, explained, hit = _beam_kernel(sensor.x, sensor.y, sensor.theta, scan.angle_min,
                                             scan.angle_increment, r, scan.range_max, fars, tol)
+    hit &= ~unmeasured
     usable = hit & (r - tol > 0)
     contradiction = float(crossing[usable].mean()) if usable.any() else float("nan")
     coverage = float(explained[hit].mean()) if hit.any() else float("nan")

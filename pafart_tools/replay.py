@@ -395,4 +395,4 @@ class _Run:
 
 def _returns(scan) -> int:
     r = scan.ranges_m
-    return int((np.isfinite(r) & (r <= scan.range_max)).sum())
+    return int((np.isfinite(r) & (scan.range_min <= r) & (r <= scan.range_max)).sum())

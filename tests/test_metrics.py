@@ -656,6 +656,32 @@ def test_a_beam_with_no_free_part_is_left_out_of_beam_contradiction(short: float
     assert got["beam_contradiction"] == 1.0
 
 
+def test_readings_below_range_min_are_no_measurement_in_the_beam_metrics() -> None:
+    """REP 117: a reading below range_min is no measurement and counts in none of the three.
+    East, a return at 3 m just past the FAR (explained, its free part crosses it); north, a
+    reading of 0.3 m under a range_min of 0.5 (a return, it would halve hit_coverage and add
+    0.25 m of free length that crosses nothing). A reading exactly at range_min is a return."""
+    far = np.array([[1.0, -0.5, 2.96, 0.5]])
+    one = beam_metrics(far, _beam(3.0), Pose2D(0.0, 0.0, 0.0), 0.05)
+    scan = Scan(0, np.array([3.0, 0.3]), 0.0, math.pi / 2, 0.5, 8.0, "laser")
+    two = beam_metrics(far, scan, Pose2D(0.0, 0.0, 0.0), 0.05)
+    assert two == one == {"beam_contradiction": 1.0, "hit_coverage": 1.0,
+                          "free_intrusion": pytest.approx(1.95 / 2.95, rel=1e-12)}
+    at = beam_metrics(far, scan._replace(range_min=0.3), Pose2D(0.0, 0.0, 0.0), 0.05)
+    assert at == {"beam_contradiction": 0.5, "hit_coverage": 0.5,
+                  "free_intrusion": pytest.approx(1.95 / 3.2, rel=1e-12)}
+
+
+def test_readings_below_range_min_are_not_observed_surface() -> None:
+    """A return filed as surface is a reading in [range_min, range_max]: an obstacle 0.3 m in
+    front of the sensor is seen at a range_min of 0.3, not at one of 0.31."""
+    for range_min, seen in ((0.31, 0), (0.3, 1)):
+        truth = GroundTruth((0.0, 0.0, 5.0, 5.0))
+        truth.apply(WorldUpdate(0, {"box": (2.3, 2.0, 3.0, 3.0)}, ()))
+        truth.observe(_beam(0.3)._replace(range_min=range_min), Pose2D(2.0, 2.5, 0.0))
+        assert len(truth.surface_points("present")) == seen
+
+
 def test_free_intrusion_of_less_than_a_metre_of_free_beam() -> None:
     """A share of any free length, however short: 0.1 m of the 0.45 m free part."""
     got = beam_metrics(np.array([[0.1, -0.5, 0.2, 0.5]]), _beam(0.5), Pose2D(0.0, 0.0, 0.0),
