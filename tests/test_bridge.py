@@ -239,20 +239,21 @@ def _flaser_log(path: Path, scans: int) -> Path:
 
 def test_carmen_import_memory_does_not_grow_with_the_log(tmp_path: Path) -> None:
     """The import streams the file (issue 13 measured 164 MB for the Intel log and 281 MB for
-    it ×10): Python's peak allocations for a log of 16,000 scans are those of 2,000, within
-    what the reorder buffer (1,024 scans) and a chunk hold (50 and 58 MB; read whole, 153 and
-    58)."""
+    it ×10): Python's peak allocations grow with the log only until its blocks of lines and the
+    reorder buffer (1,024 scans) are full, by 4,000 scans or so, and stay there: 6,000 scans
+    and 24,000 peak alike (45 and 51 MB here; with the file read whole, 63 and 226 MB)."""
     import tracemalloc
 
+    import_carmen(_flaser_log(tmp_path / "warm.clf", 10), tmp_path / "warm.mcap")
     peaks = []
-    for scans in (2000, 16000):
+    for scans in (6000, 24000):
         source = _flaser_log(tmp_path / f"{scans}.clf", scans)
         tracemalloc.start()
         summary = import_carmen(source, tmp_path / f"{scans}.mcap")
         peaks.append(tracemalloc.get_traced_memory()[1])
         tracemalloc.stop()
         assert summary.scans == scans
-    assert peaks[1] < 1.3 * peaks[0], peaks
+    assert peaks[1] < 1.25 * peaks[0], peaks
 
 
 @pytest.mark.parametrize("content", ["random", "text"])
