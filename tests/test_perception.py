@@ -321,13 +321,20 @@ def test_fig5_object_inside_p0_keeps_the_far() -> None:
     assert removal_decisions(far, _scan(ranges), ORIGIN, PARAMS) == []
 
 
-def test_a_p0_exactly_min_cut_wide_is_cut_and_a_thinner_one_is_not() -> None:
-    """``min_cut`` is the thinnest P0 analysed, inclusive. Beams at ±0.25 rad put A's far edge
-    upright at x_e, and a FAR from x_e − min_cut to past A has a P0 exactly min_cut wide (in
-    binary: x_e lies in [2, 4), where 0.25 is a whole number of ulps); a hair thinner, none."""
-    params = dataclasses.replace(PARAMS, perceptual_range=4.0, min_cut=0.25, sector_deg=90.0)
+def _quarter_radian_laser(reach: float) -> tuple[PerceptionParams, Scan, np.ndarray]:
+    """Three free beams 0.25 rad apart about the x axis, one sector, min_cut 0.25: A's far edge
+    is upright (cos −0.25 = cos 0.25), at x = reach·cos 0.25. Params, scan and A."""
+    params = dataclasses.replace(PARAMS, perceptual_range=reach, min_cut=0.25, sector_deg=90.0)
     scan = Scan(0, np.full(3, np.inf), -0.25, 0.25, 0.0, 4.0, "laser")
-    x_e = laser_triangle(0.0, 0.0, 0.0, -0.25, 0.25, 4.0)[1, 0]
+    return params, scan, laser_triangle(0.0, 0.0, 0.0, -0.25, 0.25, reach)
+
+
+def test_a_p0_exactly_min_cut_wide_is_cut_and_a_thinner_one_is_not() -> None:
+    """``min_cut`` is the thinnest P0 analysed, inclusive. A FAR from A's far edge x_e less
+    min_cut to past A has a P0 exactly min_cut wide (in binary: x_e lies in [2, 4), where 0.25
+    is a whole number of ulps); a hair thinner, none."""
+    params, scan, tri = _quarter_radian_laser(4.0)
+    x_e = tri[1, 0]
     far = np.array([[x_e - 0.25, -0.1, x_e + 0.5, 0.1]])
     assert x_e - far[0, 0] == 0.25
     [d] = removal_decisions(far, scan, ORIGIN, params)
@@ -738,9 +745,7 @@ def test_a_remainder_exactly_min_cut_wide_is_kept(side: str) -> None:
     side is placed exactly min_cut past P0's end as the kernel computes it (P0's ends do not
     depend on the FAR's extent along the cut): beyond the far edge of A (high), or before
     A's apex narrows below the FAR's height (low); a hair less, and the FAR is pruned."""
-    params = dataclasses.replace(PARAMS, perceptual_range=3.5, min_cut=0.25, sector_deg=90.0)
-    scan = Scan(0, np.full(3, np.inf), -0.25, 0.25, 0.0, 4.0, "laser")
-    tri = laser_triangle(0.0, 0.0, 0.0, -0.25, 0.25, 3.5)  # A's far edge at x = 3.39
+    params, scan, tri = _quarter_radian_laser(3.5)  # A's far edge at x = 3.39
     far = [0.1, -0.1, 1.0, 0.1] if side == "low" else [2.0, -0.1, 5.0, 0.1]
     clo, _, chi, _, axis = largest_inner_subrect(tri, *far)
     assert axis == 0
