@@ -311,14 +311,11 @@ class GroundTruth:
         beams = len(scan.ranges_m)
         if 2 * (self._n_keys + beams) > len(self._table):  # keys hold half the table's slots
             self._rebuild(self._keys[: self._n_keys], 2 * (self._n_keys + beams))
-        ranges = np.ascontiguousarray(scan.ranges_m, dtype=np.float64)
-        ranges = np.where(ranges < scan.range_min, np.inf, ranges)  # no measurement (REP 117)
         self._n_keys = _observe_keys(
-            ranges, scan.angle_min,
-            scan.angle_increment, scan.range_max, sensor.x, sensor.y, sensor.theta,
-            self._boxes, self._box_labels, np.array(self.bounds), self.tol, self.quantum,
-            self._cell_base,
-            self._table, self._keys, self._n_keys)
+            np.ascontiguousarray(scan.ranges_m, dtype=np.float64), scan.angle_min,
+            scan.angle_increment, scan.range_min, scan.range_max, sensor.x, sensor.y,
+            sensor.theta, self._boxes, self._box_labels, np.array(self.bounds), self.tol,
+            self.quantum, self._cell_base, self._table, self._keys, self._n_keys)
 
     def _rebuild(self, keys: np.ndarray, at_least: int = 0) -> None:
         size = 1 << 12
@@ -416,11 +413,11 @@ def _decode_keys(keys, wanted, quantum, base):
 
 
 @njit(cache=True)
-def _observe_keys(ranges, angle_min, increment, range_max, sx, sy, stheta, boxes, labels,
-                  bounds, tol, quantum, base, table, keys, n):
+def _observe_keys(ranges, angle_min, increment, range_min, range_max, sx, sy, stheta, boxes,
+                  labels, bounds, tol, quantum, base, table, keys, n):
     for k in range(ranges.shape[0]):
         r = ranges[k]
-        if not (np.isfinite(r) and r <= range_max):
+        if not (np.isfinite(r) and range_min <= r <= range_max):  # below: no measurement
             continue
         a = stheta + angle_min + increment * k
         px, py = sx + r * np.cos(a), sy + r * np.sin(a)
@@ -641,11 +638,12 @@ def _window_rows(n, inc):
 
 
 @njit(cache=True)
-def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
+def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_min, range_max, boxes, tol):
     """Per beam k (angle theta + angle_min + k·inc): does its free part cross a box, and is its
-    hit within tol of a box. A box matters only to the beams whose direction meets it grown by
-    tol, so each box tests the beams of its angular windows (every beam when the sensor is in
-    it); a beam in two of a box's windows (across the scan's wrap) is tested twice, harmlessly.
+    hit (a reading in [range_min, range_max]) within tol of a box. A box matters only to the
+    beams whose direction meets it grown by tol, so each box tests the beams of its angular
+    windows (every beam when the sensor is in it); a beam in two of a box's windows (across the
+    scan's wrap) is tested twice, harmlessly.
     """
     n = ranges.shape[0]
     crossing = np.zeros(n, dtype=np.bool_)
@@ -653,7 +651,7 @@ def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
     hit = np.zeros(n, dtype=np.bool_)
     dxs, dys = np.empty(n), np.empty(n)
     for k in range(n):
-        hit[k] = np.isfinite(ranges[k]) and ranges[k] <= range_max
+        hit[k] = np.isfinite(ranges[k]) and range_min <= ranges[k] <= range_max
         a = theta + (angle_min + inc * k)
         dxs[k], dys[k] = np.cos(a), np.sin(a)
     windows = np.empty((_window_rows(n, inc), 2), dtype=np.int64)
@@ -678,10 +676,12 @@ def _beam_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, boxes, tol):
 
 
 @njit(cache=True)
-def _free_intrusion_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, reach, boxes, tol):
+def _free_intrusion_kernel(ox, oy, theta, angle_min, inc, ranges, range_min, range_max, reach,
+                           boxes, tol):
     """(length of the beams' free parts inside the union of boxes, total free length).
 
-    A beam's free part is [0, r − tol] for a return r, [0, reach] for a no-return. Inside a box
+    A beam's free part is [0, r − tol] for a return r, [0, reach] for a no-return, none for a
+    reading below range_min (no measurement). Inside a box
     is its ray interval [t_in, t_out] (slab method, closed boxes; a segment box has none of
     positive length); a beam's intervals are merged so that overlapping boxes count once.
     """
@@ -689,7 +689,8 @@ def _free_intrusion_kernel(ox, oy, theta, angle_min, inc, ranges, range_max, rea
     lengths = np.empty(n)  # each beam's free part
     for k in range(n):
         r = ranges[k]
-        lengths[k] = max(r - tol, 0.0) if np.isfinite(r) and r <= range_max else reach
+        lengths[k] = 0.0 if r < range_min else \
+            max(r - tol, 0.0) if np.isfinite(r) and r <= range_max else reach
     longest = lengths.max() if n else 0.0  # a box beyond every free part meets none
     dxs, dys = np.empty(n), np.empty(n)
     for k in range(n):
@@ -765,18 +766,14 @@ def beam_metrics(fars: np.ndarray, scan: Scan, sensor: Pose2D, tol: float,
     scan = scan.counter_clockwise()
     fars = np.ascontiguousarray(fars, dtype=np.float64).reshape(-1, 4)
     r = np.ascontiguousarray(scan.ranges_m, dtype=np.float64)
-    # A reading below range_min is no measurement (REP 117): its beam counts in no metric. As a
-    # return at the sensor it has no free part; it is then taken out of the returns.
-    unmeasured = r < scan.range_min
-    r = np.where(unmeasured, 0.0, r)
     crossing, explained, hit = _beam_kernel(sensor.x, sensor.y, sensor.theta, scan.angle_min,
-                                            scan.angle_increment, r, scan.range_max, fars, tol)
-    hit &= ~unmeasured
+                                            scan.angle_increment, r, scan.range_min,
+                                            scan.range_max, fars, tol)
     usable = hit & (r - tol > 0)
     contradiction = float(crossing[usable].mean()) if usable.any() else float("nan")
     coverage = float(explained[hit].mean()) if hit.any() else float("nan")
     inside, total = _free_intrusion_kernel(sensor.x, sensor.y, sensor.theta, scan.angle_min,
-                                           scan.angle_increment, r, scan.range_max,
-                                           float(reach), fars, tol)
+                                           scan.angle_increment, r, scan.range_min,
+                                           scan.range_max, float(reach), fars, tol)
     return {"beam_contradiction": contradiction, "hit_coverage": coverage,
             "free_intrusion": inside / total if total > 0 else float("nan")}

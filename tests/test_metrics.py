@@ -724,15 +724,18 @@ def test_free_intrusion_equals_shapely(seed: int) -> None:
 
 
 @njit(cache=False)
-def _free_intrusion_beam_by_beam(ox, oy, theta, angle_min, inc, ranges, range_max, reach,
-                                 boxes, tol):
+def _free_intrusion_beam_by_beam(ox, oy, theta, angle_min, inc, ranges, range_min, range_max,
+                                 reach, boxes, tol):
     """The kernel as first written, every box tested on every beam: the reference the
     windowed kernel must equal to the bit."""
     n = ranges.shape[0]
     lengths = np.empty(n)
     for k in range(n):
         r = ranges[k]
-        lengths[k] = max(r - tol, 0.0) if np.isfinite(r) and r <= range_max else reach
+        if r < range_min:  # no measurement: no free part
+            lengths[k] = 0.0
+        else:
+            lengths[k] = max(r - tol, 0.0) if np.isfinite(r) and r <= range_max else reach
     longest = lengths.max() if n else 0.0
     near = boxes_within(ox, oy, boxes, max(longest, 0.0))
     spans = np.empty((max(near.shape[0], 1), 2))
@@ -794,7 +797,8 @@ def test_free_intrusion_kernel_equals_every_box_on_every_beam(seed: int, beams: 
     fars = np.column_stack([corner, corner + size])
     if inside:
         fars = np.concatenate([fars, [[pose.x - 0.2, pose.y, pose.x + 0.3, pose.y + 0.5]]])
-    args = (pose.x, pose.y, pose.theta, float(rng.uniform(-4, 4)), inc, r, 4.0, 6.0,
+    args = (pose.x, pose.y, pose.theta, float(rng.uniform(-4, 4)), inc, r,
+            float(rng.choice([0.0, 0.5])), 4.0, 6.0,
             np.ascontiguousarray(fars), 0.05)
     assert _free_intrusion_kernel(*args) == _free_intrusion_beam_by_beam(*args)
 
